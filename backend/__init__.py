@@ -1,0 +1,3 @@
+"""AxisWatch backend: FastAPI app, storage, ingest parsers, services, CLI."""
+
+__version__ = "0.1.0"
