@@ -1,3 +1,8 @@
 """AxisWatch backend: FastAPI app, storage, ingest parsers, services, CLI."""
 
-__version__ = "0.1.0"
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("axiswatch")
+except PackageNotFoundError:  # running from a source tree that was never installed
+    __version__ = "0.0.0+unknown"

@@ -1,0 +1,45 @@
+"""Every error leaves the API as ``{"detail": <message>, "field": <name or null>}``."""
+
+from __future__ import annotations
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException
+
+from backend.ingest.errors import IngestError
+from backend.services.uploads import UploadRejected
+from backend.storage.spool import SpoolError
+
+
+def error_body(status_code: int, message: str, field: str | None = None) -> JSONResponse:
+    return JSONResponse({"detail": message, "field": field}, status_code=status_code)
+
+
+def install(app: FastAPI) -> None:
+    @app.exception_handler(UploadRejected)
+    async def _rejected(_: Request, exc: UploadRejected) -> JSONResponse:
+        return error_body(exc.status_code, exc.message, exc.field)
+
+    @app.exception_handler(SpoolError)
+    async def _spool(_: Request, exc: SpoolError) -> JSONResponse:
+        return error_body(exc.status_code, exc.message, exc.field)
+
+    @app.exception_handler(IngestError)
+    async def _ingest(_: Request, exc: IngestError) -> JSONResponse:
+        return error_body(exc.status_code, exc.message, "file")
+
+    @app.exception_handler(HTTPException)
+    async def _http(_: Request, exc: HTTPException) -> JSONResponse:
+        return error_body(exc.status_code, str(exc.detail))
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation(_: Request, exc: RequestValidationError) -> JSONResponse:
+        first = exc.errors()[0] if exc.errors() else {"loc": (), "msg": "invalid request"}
+        loc = [str(part) for part in first.get("loc", ()) if part not in ("body", "query", "path")]
+        field = loc[-1] if loc else None
+        where = f"{field}: " if field else ""
+        return JSONResponse(
+            {"detail": f"{where}{first.get('msg')}", "field": field, "errors": exc.errors()},
+            status_code=422,
+        )

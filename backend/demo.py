@@ -1,0 +1,129 @@
+"""The demo machine and its demo data, made by our own code and labelled as such.
+
+``axiswatch serve --demo`` installs the GEISS 5-axis gantry mill with its six axes and a
+few generated uploads. Every generated upload carries ``is_demo=True``, the label
+:data:`DEMO_LABEL` and a file name starting with ``DEMO-``, so no one mistakes it for
+a measurement. Installing twice changes nothing (the content is deterministic and
+deduplicated by SHA-256).
+"""
+
+from __future__ import annotations
+
+import io
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from sqlalchemy import select
+
+from backend.db import Database
+from backend.models import Axis, Machine
+from backend.services import uploads
+from backend.settings import Settings
+
+log = logging.getLogger(__name__)
+
+DEMO_LABEL = "demo data"
+MACHINE_NAME = "GEISS"
+DEG = math.pi / 180.0
+
+
+@dataclass(frozen=True)
+class AxisSpec:
+    name: str
+    kind: str
+    role: str
+    travel_min: float  # m or rad
+    travel_max: float  # m or rad
+    drive: str
+    master_axis: str | None = None
+
+
+_LINEAR_DRIVE = ("Siemens 1FK7083-5AF71 PMSM, toothed belt i=1.5, "
+                 "Rexroth FAR 32x32 driven-nut ballscrew, Heidenhain LC 183")
+
+# Travel: thesis sec. 4.3 (measured by jogging the machine: X 2450, Y 1502, Z 700 mm);
+# the 1410 mm of App. C is the catalogue stroke of a smaller unit, not this machine.
+# B/C: the thesis gives no limits; +-100 deg (B swivel) and +-360 deg (C) chosen because
+# they are the usual ranges of a fork head with FHA actuators, and wide enough for
+# every demand the thesis applies.
+GEISS_AXES: tuple[AxisSpec, ...] = (
+    AxisSpec("X", "linear", "carriage on the beam", 0.0, 2.450, _LINEAR_DRIVE),
+    AxisSpec("Y1", "linear", "gantry master", 0.0, 1.502, _LINEAR_DRIVE),
+    AxisSpec("Y2", "linear", "gantry slave", 0.0, 1.502, _LINEAR_DRIVE, master_axis="Y1"),
+    AxisSpec("Z", "linear", "column", 0.0, 0.700, _LINEAR_DRIVE),
+    AxisSpec("B", "rotary", "swivel head", -100 * DEG, 100 * DEG,
+             "Harmonic Drive FHA-32C-50 direct drive, ratio 50, 22-bit motor encoder"),
+    AxisSpec("C", "rotary", "rotary head", -360 * DEG, 360 * DEG,
+             "Harmonic Drive FHA-40C-50 direct drive, ratio 50, 22-bit motor encoder"),
+)
+
+
+def install(db: Database, settings: Settings) -> None:
+    """Create the GEISS machine (if absent) and store the demo uploads (if absent)."""
+    with db.write() as session:
+        if session.scalar(select(Machine).where(Machine.name == MACHINE_NAME)) is None:
+            machine = Machine(
+                name=MACHINE_NAME,
+                description="GEISS 5-axis gantry milling machine (demo machine; its uploads "
+                "are generated demo data, not measurements)",
+                control="SINUMERIK 840D sl / SINAMICS S120",
+                is_demo=True,
+            )
+            machine.axes = [
+                Axis(name=a.name, position=i, kind=a.kind, role=a.role, travel_min=a.travel_min,
+                     travel_max=a.travel_max, drive=a.drive, master_axis=a.master_axis)
+                for i, a in enumerate(GEISS_AXES)
+            ]
+            session.add(machine)
+            log.info("created demo machine %s with axes %s", MACHINE_NAME,
+                     ", ".join(a.name for a in GEISS_AXES))
+    created = 0
+    for filename, content, meta in demo_uploads():
+        _, new = uploads.store_bytes(db, settings.spool_dir, content, filename, meta,
+                                     chunk_bytes=settings.blob_chunk_bytes)
+        created += new
+    if created:
+        log.info("stored %d demo upload(s), labelled %r", created, DEMO_LABEL)
+
+
+def demo_uploads() -> list[tuple[str, bytes, uploads.UploadMeta]]:
+    """The generated demo files: (file name, content, metadata)."""
+    files = []
+    for axis, direction, feed_mm_min, seed in (("Y1", "+", 10000, 1), ("Y2", "-", 20000, 2)):
+        meta = uploads.UploadMeta(
+            machine=MACHINE_NAME, axis=axis, direction=direction,
+            feed_m_s=feed_mm_min * uploads.MM_PER_MIN, label=DEMO_LABEL, is_demo=True,
+        )
+        sign = "plus" if direction == "+" else "minus"
+        name = f"DEMO-{axis}_{sign}_{feed_mm_min}mm_min_AE.csv"
+        files.append((name, ae_capture_csv(feed_mm_min, seed), meta))
+    return files
+
+
+def ae_capture_csv(feed_mm_min: float, seed: int, *, fs: float = 1e6, n: int = 32768) -> bytes:
+    """A synthetic AE record in the TiePie Multi Channel CSV layout (``key;value`` header,
+    then time and channel columns, semicolon separated).
+
+    Background: white noise whose RMS follows the Table 7-3 trend (0.004 V at 10000 mm/min,
+    rising about linearly with feed), plus a few decaying 150 kHz bursts standing in for
+    ball-pass events. Invented numbers with a realistic shape; labelled demo data.
+    """
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) / fs
+    rms = 0.004 * max(feed_mm_min / 10000.0, 0.5)
+    x = rng.normal(0.0, rms, n)
+    for t0 in rng.uniform(0.1 * n / fs, 0.9 * n / fs, 4):
+        tau = t - t0
+        burst = np.where(tau >= 0, np.exp(-np.clip(tau, 0, None) / 40e-6), 0.0)
+        x += 8 * rms * burst * np.sin(2 * np.pi * 150e3 * tau)
+    out = io.StringIO()
+    out.write("DEMO DATA;generated by AxisWatch, not a measurement\n")
+    out.write("Instrument;TiePie Handyscope HS4 (simulated)\n")
+    out.write(f"Sample frequency;{fs:.0f} Hz\n")
+    out.write(f"Record length;{n}\n")
+    out.write("Time (s);Ch1 (V)\n")
+    for ti, xi in zip(t, x, strict=True):
+        out.write(f"{ti:.7f};{xi:.6e}\n")
+    return out.getvalue().encode()

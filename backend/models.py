@@ -1,0 +1,155 @@
+"""Domain tables (SQLAlchemy 2.0 typed models). SI units in every column.
+
+The schema itself is owned by the Alembic migrations in ``backend/migrations``;
+these classes must match them (a test compares the two).
+"""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+from typing import Any
+
+from sqlalchemy import (
+    JSON,
+    BigInteger,
+    Boolean,
+    CheckConstraint,
+    DateTime,
+    Float,
+    ForeignKey,
+    Integer,
+    LargeBinary,
+    String,
+    Text,
+    UniqueConstraint,
+)
+from sqlalchemy.types import TypeDecorator
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
+
+
+def utcnow() -> datetime:
+    return datetime.now(UTC)
+
+
+class UTCDateTime(TypeDecorator[datetime]):
+    """A timezone-aware UTC datetime on every engine (SQLite keeps no offset: store UTC
+    and attach it again on the way out)."""
+
+    impl = DateTime(timezone=True)
+    cache_ok = True
+
+    def process_bind_param(self, value: datetime | None, dialect: Any) -> datetime | None:
+        if value is None:
+            return None
+        if value.tzinfo is None:
+            raise ValueError("naive datetime: AxisWatch stores only timezone-aware times")
+        return value.astimezone(UTC)
+
+    def process_result_value(self, value: datetime | None, dialect: Any) -> datetime | None:
+        if value is None:
+            return None
+        return value.replace(tzinfo=UTC) if value.tzinfo is None else value.astimezone(UTC)
+
+
+class Base(DeclarativeBase):
+    pass
+
+
+class Machine(Base):
+    __tablename__ = "machines"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(64), unique=True)
+    description: Mapped[str] = mapped_column(Text, default="")
+    control: Mapped[str] = mapped_column(String(128), default="")
+    is_demo: Mapped[bool] = mapped_column(Boolean, default=False)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+    axes: Mapped[list[Axis]] = relationship(
+        back_populates="machine", order_by="Axis.position", cascade="all, delete-orphan"
+    )
+
+
+class Axis(Base):
+    """One feed drive. Travel limits in m (linear) or rad (rotary)."""
+
+    __tablename__ = "axes"
+    __table_args__ = (
+        UniqueConstraint("machine_id", "name"),
+        CheckConstraint("kind IN ('linear', 'rotary')", name="axis_kind"),
+        CheckConstraint("travel_min < travel_max", name="axis_travel_order"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    machine_id: Mapped[int] = mapped_column(ForeignKey("machines.id", ondelete="CASCADE"))
+    name: Mapped[str] = mapped_column(String(16))
+    position: Mapped[int] = mapped_column(Integer, default=0)
+    kind: Mapped[str] = mapped_column(String(16))
+    role: Mapped[str] = mapped_column(String(64), default="")
+    travel_min: Mapped[float] = mapped_column(Float)
+    travel_max: Mapped[float] = mapped_column(Float)
+    drive: Mapped[str] = mapped_column(Text, default="")
+    master_axis: Mapped[str | None] = mapped_column(String(16), nullable=True)
+
+    machine: Mapped[Machine] = relationship(back_populates="axes")
+
+
+class Upload(Base):
+    """An uploaded file. Its content lives in :class:`UploadChunk` rows of the same database."""
+
+    __tablename__ = "uploads"
+    __table_args__ = (
+        CheckConstraint("direction IN ('+', '-') OR direction IS NULL", name="upload_direction"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    machine_id: Mapped[int] = mapped_column(ForeignKey("machines.id", ondelete="RESTRICT"))
+    axis_id: Mapped[int | None] = mapped_column(
+        ForeignKey("axes.id", ondelete="RESTRICT"), nullable=True
+    )
+    # Metadata only: never used as a path.
+    original_filename: Mapped[str] = mapped_column(String(255), default="")
+    kind: Mapped[str] = mapped_column(String(32))
+    size_bytes: Mapped[int] = mapped_column(BigInteger)
+    sha256: Mapped[str] = mapped_column(String(64), unique=True)
+    direction: Mapped[str | None] = mapped_column(String(1), nullable=True)
+    feed_m_s: Mapped[float | None] = mapped_column(Float, nullable=True)
+    recorded_at: Mapped[datetime | None] = mapped_column(UTCDateTime, nullable=True)
+    received_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    status: Mapped[str] = mapped_column(String(16), default="stored")
+    error: Mapped[str | None] = mapped_column(Text, nullable=True)
+    is_demo: Mapped[bool] = mapped_column(Boolean, default=False)
+    label: Mapped[str] = mapped_column(String(128), default="")
+
+    machine: Mapped[Machine] = relationship()
+    axis: Mapped[Axis | None] = relationship()
+
+
+class UploadChunk(Base):
+    """Upload content as ordered BLOB chunks (one data file holds everything)."""
+
+    __tablename__ = "upload_chunks"
+
+    upload_id: Mapped[int] = mapped_column(
+        ForeignKey("uploads.id", ondelete="CASCADE"), primary_key=True
+    )
+    seq: Mapped[int] = mapped_column(Integer, primary_key=True)
+    data: Mapped[bytes] = mapped_column(LargeBinary)
+
+
+class Result(Base):
+    """A result computed from an upload (features, comparison, calibration, ...).
+
+    ``payload`` holds small JSON metadata and metrics; ``data`` optional bulk arrays.
+    """
+
+    __tablename__ = "results"
+    __table_args__ = (UniqueConstraint("upload_id", "kind", "version"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    upload_id: Mapped[int] = mapped_column(ForeignKey("uploads.id", ondelete="CASCADE"))
+    kind: Mapped[str] = mapped_column(String(32))
+    version: Mapped[str] = mapped_column(String(32), default="1")
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    payload: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
+    data: Mapped[bytes | None] = mapped_column(LargeBinary, nullable=True)

@@ -1,0 +1,1 @@
+"""Services: the logic between routers and storage / sim_core."""

@@ -1,0 +1,191 @@
+"""Make a spooled upload durable: validate its metadata, then one short write transaction.
+
+The slow part (receiving the body) happened before, into the spool file; here the
+file is copied into ``upload_chunks`` rows together with its ``uploads`` row in one
+``BEGIN IMMEDIATE`` transaction, so a row can never exist without its content and a
+slow client never holds the write lock. The 201 is sent only after the commit.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import secrets
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+
+from sqlalchemy import func, insert, select
+from sqlalchemy.orm import Session
+
+from backend.db import Database
+from backend.ingest.sniff import HEAD_BYTES, KINDS, sniff_kind
+from backend.models import Axis, Machine, Upload, UploadChunk
+from backend.storage.spool import SPOOL_SUFFIX, SpooledFile
+
+MM_PER_MIN = 1e-3 / 60.0  # 1 mm/min in m/s
+MAX_FEED_MM_MIN = 200_000.0  # chosen because 4x the GEISS rapid traverse (50000 mm/min)
+
+
+class UploadRejected(Exception):
+    """Bad upload input; ``field`` names the form field at fault when there is one."""
+
+    def __init__(self, status_code: int, message: str, field: str | None = None) -> None:
+        super().__init__(message)
+        self.status_code = status_code
+        self.message = message
+        self.field = field
+
+
+@dataclass(frozen=True)
+class UploadMeta:
+    """Upload metadata in SI, validated."""
+
+    machine: str
+    axis: str | None = None
+    direction: str | None = None
+    feed_m_s: float | None = None
+    recorded_at: datetime | None = None
+    label: str = ""
+    is_demo: bool = False
+
+
+def parse_meta(fields: Mapping[str, str]) -> UploadMeta:
+    """Validate the form fields ``machine``, ``axis``, ``direction``, ``feed_mm_min``,
+    ``recorded_at`` and ``label``; raise :class:`UploadRejected` naming the first bad one."""
+    machine = fields.get("machine", "").strip()
+    if not machine:
+        raise UploadRejected(422, "form field 'machine' is required", "machine")
+    axis = fields.get("axis", "").strip() or None
+    direction = fields.get("direction", "").strip() or None
+    if direction not in (None, "+", "-"):
+        raise UploadRejected(422, f"form field 'direction' must be '+' or '-', got {direction!r}",
+                             "direction")
+    feed_m_s = None
+    if raw := fields.get("feed_mm_min", "").strip():
+        try:
+            feed_mm_min = float(raw)
+        except ValueError:
+            raise UploadRejected(422, f"form field 'feed_mm_min' is not a number: {raw!r}",
+                                 "feed_mm_min") from None
+        if not math.isfinite(feed_mm_min) or not 0 < feed_mm_min <= MAX_FEED_MM_MIN:
+            raise UploadRejected(
+                422, f"form field 'feed_mm_min' must be in (0, {MAX_FEED_MM_MIN:g}] mm/min",
+                "feed_mm_min")
+        feed_m_s = feed_mm_min * MM_PER_MIN
+    recorded_at = None
+    if raw := fields.get("recorded_at", "").strip():
+        try:
+            recorded_at = datetime.fromisoformat(raw.replace("Z", "+00:00"))
+        except ValueError:
+            raise UploadRejected(
+                422, f"form field 'recorded_at' is not an ISO 8601 time: {raw!r}", "recorded_at"
+            ) from None
+        if recorded_at.tzinfo is None:
+            recorded_at = recorded_at.replace(tzinfo=UTC)
+    label = fields.get("label", "").strip()[:128]
+    return UploadMeta(machine, axis, direction, feed_m_s, recorded_at, label)
+
+
+def store(db: Database, spooled: SpooledFile, meta: UploadMeta, *,
+          chunk_bytes: int) -> tuple[int, bool]:
+    """Store a spooled file with its metadata. Returns ``(upload_id, created)``.
+
+    The same content (by SHA-256) stored before returns that upload and ``created=False``.
+    The spool file is removed in every case.
+    """
+    try:
+        if spooled.size == 0:
+            raise UploadRejected(422, "the uploaded file is empty", "file")
+        kind = sniff_kind(spooled.head)
+        if kind is None:
+            raise UploadRejected(
+                415, "file content is not a supported format; expected one of: "
+                + ", ".join(KINDS.values()), "file")
+        with db.write() as session:
+            machine, axis = _resolve_axis(session, meta)
+            existing = session.scalar(select(Upload).where(Upload.sha256 == spooled.sha256))
+            if existing is not None:
+                return existing.id, False
+            upload = Upload(
+                machine_id=machine.id,
+                axis_id=axis.id if axis else None,
+                original_filename=_display_name(spooled.filename),
+                kind=kind,
+                size_bytes=spooled.size,
+                sha256=spooled.sha256,
+                direction=meta.direction,
+                feed_m_s=meta.feed_m_s,
+                recorded_at=meta.recorded_at,
+                status="stored",
+                is_demo=meta.is_demo,
+                label=meta.label,
+            )
+            session.add(upload)
+            session.flush()
+            _write_chunks(session, upload.id, spooled.path, chunk_bytes)
+            return upload.id, True
+    finally:
+        spooled.path.unlink(missing_ok=True)
+
+
+def store_bytes(db: Database, spool_dir: Path, content: bytes, filename: str, meta: UploadMeta,
+                *, chunk_bytes: int) -> tuple[int, bool]:
+    """Store content generated in-process (demo data) through the same path as an upload."""
+    spool_dir.mkdir(parents=True, exist_ok=True)
+    path = spool_dir / (secrets.token_hex(16) + SPOOL_SUFFIX)
+    path.write_bytes(content)
+    spooled = SpooledFile(path, filename, len(content), hashlib.sha256(content).hexdigest(),
+                          content[:HEAD_BYTES])
+    return store(db, spooled, meta, chunk_bytes=chunk_bytes)
+
+
+def iter_content(session: Session, upload_id: int) -> Iterator[bytes]:
+    """The stored content, chunk by chunk, in order."""
+    seqs = session.scalars(
+        select(UploadChunk.seq).where(UploadChunk.upload_id == upload_id).order_by(UploadChunk.seq)
+    ).all()
+    for seq in seqs:
+        data = session.scalar(
+            select(UploadChunk.data).where(UploadChunk.upload_id == upload_id,
+                                           UploadChunk.seq == seq))
+        if data is not None:
+            yield data
+
+
+def stored_size(session: Session, upload_id: int) -> int:
+    return int(session.scalar(
+        select(func.coalesce(func.sum(func.length(UploadChunk.data)), 0))
+        .where(UploadChunk.upload_id == upload_id)) or 0)
+
+
+def _resolve_axis(session: Session, meta: UploadMeta) -> tuple[Machine, Axis | None]:
+    machine = session.scalar(select(Machine).where(Machine.name == meta.machine))
+    if machine is None:
+        known = ", ".join(session.scalars(select(Machine.name).order_by(Machine.name))) or "none"
+        raise UploadRejected(422, f"unknown machine {meta.machine!r} (known: {known})", "machine")
+    if meta.axis is None:
+        return machine, None
+    for axis in machine.axes:
+        if axis.name == meta.axis:
+            return machine, axis
+    known = ", ".join(a.name for a in machine.axes)
+    raise UploadRejected(
+        422, f"unknown axis {meta.axis!r} on machine {machine.name!r} (known: {known})", "axis")
+
+
+def _write_chunks(session: Session, upload_id: int, path: Path, chunk_bytes: int) -> None:
+    with path.open("rb") as src:
+        seq = 0
+        while chunk := src.read(chunk_bytes):
+            # Core insert, executed at once: no chunk stays in the ORM identity map.
+            session.execute(insert(UploadChunk).values(upload_id=upload_id, seq=seq, data=chunk))
+            seq += 1
+
+
+def _display_name(filename: str) -> str:
+    """The client's filename as metadata: last path component, printable, <= 255 chars."""
+    name = filename.replace("\\", "/").rsplit("/", 1)[-1]
+    name = "".join(ch for ch in name if ch.isprintable())
+    return name[:255]

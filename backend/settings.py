@@ -1,0 +1,65 @@
+"""Runtime settings, read from ``AXISWATCH_*`` environment variables.
+
+One pydantic-settings class; :func:`get_settings` builds it when asked, never at import.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import Field, model_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+MiB = 1024 * 1024
+
+
+class Settings(BaseSettings):
+    """Everything an operator can configure.
+
+    Each field maps to an environment variable with the ``AXISWATCH_`` prefix, e.g.
+    ``AXISWATCH_DATA_DIR=/srv/axiswatch``.
+    """
+
+    model_config = SettingsConfigDict(env_prefix="AXISWATCH_", extra="ignore")
+
+    environment: Literal["development", "production"] = "development"
+    host: str = "127.0.0.1"
+    port: int = Field(8000, ge=1, le=65535)
+    data_dir: Path = Path("axiswatch-data")
+    database_url: str | None = Field(
+        None, description="SQLAlchemy URL; default: SQLite file axiswatch.db in data_dir"
+    )
+    demo: bool = False
+    # 2 GiB: a 10-million-sample float64 AE capture is 80 MB, an hour-long 2 ms trace
+    # with ten signals ~100 MB of XML; the limit is a guard, not a size target.
+    max_upload_bytes: int = Field(2048 * MiB, ge=1)
+    # Chunk size of upload content rows: big enough that a 1 GB file is 1000 rows,
+    # small enough that one row never weighs on memory.
+    blob_chunk_bytes: int = Field(1 * MiB, ge=4096)
+    sqlite_busy_timeout_ms: int = Field(10_000, ge=0)
+
+    @model_validator(mode="after")
+    def _refuse_unsafe_outside_development(self) -> Settings:
+        url = self.resolved_database_url
+        if self.environment == "production" and (":memory:" in url or url == "sqlite://"):
+            raise ValueError(
+                "AXISWATCH_DATABASE_URL points at an in-memory database: acknowledged "
+                "uploads would be lost on restart; refused in production"
+            )
+        return self
+
+    @property
+    def resolved_database_url(self) -> str:
+        if self.database_url:
+            return self.database_url
+        return f"sqlite:///{(self.data_dir / 'axiswatch.db').resolve()}"
+
+    @property
+    def spool_dir(self) -> Path:
+        return self.data_dir / "spool"
+
+
+def get_settings(**overrides: object) -> Settings:
+    """Build settings from the environment, with explicit overrides taking precedence."""
+    return Settings(**{k: v for k, v in overrides.items() if v is not None})  # type: ignore[arg-type]

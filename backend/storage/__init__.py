@@ -1,0 +1,1 @@
+"""Storage: the upload spool and the database writes that make an upload durable."""
