@@ -229,11 +229,17 @@ def _check_head(head: bytes) -> str:
 
 
 class _Prefixed(io.RawIOBase):
-    """A reader that returns ``head`` first, then the rest of ``stream``."""
+    """A reader that returns ``head`` first, then the rest of ``stream``.
+
+    It counts the lines handed out, so a parse error can be told to sit at the very end
+    of the file (a truncated file) rather than somewhere inside it.
+    """
 
     def __init__(self, head: bytes, stream: IO[bytes]) -> None:
         self._head = head
         self._stream = stream
+        self.lines = 1
+        self.eof = False
 
     def readable(self) -> bool:
         return True
@@ -242,10 +248,14 @@ class _Prefixed(io.RawIOBase):
         if self._head:
             if size < 0 or size >= len(self._head):
                 out, self._head = self._head, b""
-                return out if size < 0 else out + self._stream.read(size - len(out))
-            out, self._head = self._head[:size], self._head[size:]
-            return out
-        return self._stream.read(size)
+            else:
+                out, self._head = self._head[:size], self._head[size:]
+        else:
+            out = self._stream.read(size)
+            if not out:
+                self.eof = True
+        self.lines += out.count(b"\n")
+        return out
 
 
 class _Signal:
@@ -322,14 +332,16 @@ def _parse_stream(
     version = _check_head(head)
     frames: list[_Frame] = []
     sample_rates: dict[str, float] = {}
+    reader = _Prefixed(head, stream)
     try:
-        _scan(_Prefixed(head, stream), frames, sample_rates)
+        _scan(reader, frames, sample_rates)
     except ET.ParseError as exc:
         line, col = exc.position
+        reason = str(exc).split(":")[0]
+        if reader.eof and line >= reader.lines:
+            reason = f"the file ends before the XML is complete, truncated? ({reason})"
         raise IngestError(
-            f"XML not well-formed at line {line}, column {col} "
-            f"({'truncated file' if 'no element found' in str(exc) else exc})",
-            422,
+            f"XML not well-formed at line {line}, column {col}: {reason}", 422
         ) from None
     if not frames:
         raise IngestError("no <traceData>/<dataFrame> element: the trace holds no data", 422)
