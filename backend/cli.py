@@ -23,8 +23,11 @@ def _serve(args: argparse.Namespace) -> int:
         return 2
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s")
     app = create_app(settings)
-    print(f"AxisWatch dashboard: http://{settings.host}:{settings.port}/  "
-          f"(data in {settings.data_dir.resolve()})", flush=True)
+    print(
+        f"AxisWatch dashboard: http://{settings.host}:{settings.port}/  "
+        f"(data in {settings.data_dir.resolve()})",
+        flush=True,
+    )
     # One process, one worker: the embedded SQLite default has a single writer, and the
     # 3D viewer keeps its scene in this process.
     uvicorn.run(app, host=settings.host, port=settings.port, workers=1, log_level="info")
@@ -38,10 +41,15 @@ def build_parser() -> argparse.ArgumentParser:
     serve = sub.add_parser("serve", help="run the dashboard and API")
     serve.add_argument("--host", default=None, help="bind address (default 127.0.0.1)")
     serve.add_argument("--port", type=int, default=None, help="TCP port (default 8000)")
-    serve.add_argument("--data-dir", type=Path, default=None,
-                       help="where the database lives (default ./axiswatch-data)")
-    serve.add_argument("--demo", action="store_true",
-                       help="create the GEISS demo machine with labelled demo data")
+    serve.add_argument(
+        "--data-dir",
+        type=Path,
+        default=None,
+        help="where the database lives (default ./axiswatch-data)",
+    )
+    serve.add_argument(
+        "--demo", action="store_true", help="create the GEISS demo machine with labelled demo data"
+    )
     serve.set_defaults(func=_serve)
     return parser
 

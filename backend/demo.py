@@ -40,8 +40,10 @@ class AxisSpec:
     master_axis: str | None = None
 
 
-_LINEAR_DRIVE = ("Siemens 1FK7083-5AF71 PMSM, toothed belt i=1.5, "
-                 "Rexroth FAR 32x32 driven-nut ballscrew, Heidenhain LC 183")
+_LINEAR_DRIVE = (
+    "Siemens 1FK7083-5AF71 PMSM, toothed belt i=1.5, "
+    "Rexroth FAR 32x32 driven-nut ballscrew, Heidenhain LC 183"
+)
 
 # Travel: thesis sec. 4.3 (measured by jogging the machine: X 2450, Y 1502, Z 700 mm);
 # the 1410 mm of App. C is the catalogue stroke of a smaller unit, not this machine.
@@ -53,10 +55,22 @@ GEISS_AXES: tuple[AxisSpec, ...] = (
     AxisSpec("Y1", "linear", "gantry master", 0.0, 1.502, _LINEAR_DRIVE),
     AxisSpec("Y2", "linear", "gantry slave", 0.0, 1.502, _LINEAR_DRIVE, master_axis="Y1"),
     AxisSpec("Z", "linear", "column", 0.0, 0.700, _LINEAR_DRIVE),
-    AxisSpec("B", "rotary", "swivel head", -100 * DEG, 100 * DEG,
-             "Harmonic Drive FHA-32C-50 direct drive, ratio 50, 22-bit motor encoder"),
-    AxisSpec("C", "rotary", "rotary head", -360 * DEG, 360 * DEG,
-             "Harmonic Drive FHA-40C-50 direct drive, ratio 50, 22-bit motor encoder"),
+    AxisSpec(
+        "B",
+        "rotary",
+        "swivel head",
+        -100 * DEG,
+        100 * DEG,
+        "Harmonic Drive FHA-32C-50 direct drive, ratio 50, 22-bit motor encoder",
+    ),
+    AxisSpec(
+        "C",
+        "rotary",
+        "rotary head",
+        -360 * DEG,
+        360 * DEG,
+        "Harmonic Drive FHA-40C-50 direct drive, ratio 50, 22-bit motor encoder",
+    ),
 )
 
 
@@ -72,17 +86,29 @@ def install(db: Database, settings: Settings) -> None:
                 is_demo=True,
             )
             machine.axes = [
-                Axis(name=a.name, position=i, kind=a.kind, role=a.role, travel_min=a.travel_min,
-                     travel_max=a.travel_max, drive=a.drive, master_axis=a.master_axis)
+                Axis(
+                    name=a.name,
+                    position=i,
+                    kind=a.kind,
+                    role=a.role,
+                    travel_min=a.travel_min,
+                    travel_max=a.travel_max,
+                    drive=a.drive,
+                    master_axis=a.master_axis,
+                )
                 for i, a in enumerate(GEISS_AXES)
             ]
             session.add(machine)
-            log.info("created demo machine %s with axes %s", MACHINE_NAME,
-                     ", ".join(a.name for a in GEISS_AXES))
+            log.info(
+                "created demo machine %s with axes %s",
+                MACHINE_NAME,
+                ", ".join(a.name for a in GEISS_AXES),
+            )
     created = 0
     for filename, content, meta in demo_uploads():
-        _, new = uploads.store_bytes(db, settings.spool_dir, content, filename, meta,
-                                     chunk_bytes=settings.blob_chunk_bytes)
+        _, new = uploads.store_bytes(
+            db, settings.spool_dir, content, filename, meta, chunk_bytes=settings.blob_chunk_bytes
+        )
         created += new
     if created:
         log.info("stored %d demo upload(s), labelled %r", created, DEMO_LABEL)
@@ -93,8 +119,12 @@ def demo_uploads() -> list[tuple[str, bytes, uploads.UploadMeta]]:
     files = []
     for axis, direction, feed_mm_min, seed in (("Y1", "+", 10000, 1), ("Y2", "-", 20000, 2)):
         meta = uploads.UploadMeta(
-            machine=MACHINE_NAME, axis=axis, direction=direction,
-            feed_m_s=feed_mm_min * uploads.MM_PER_MIN, label=DEMO_LABEL, is_demo=True,
+            machine=MACHINE_NAME,
+            axis=axis,
+            direction=direction,
+            feed_m_s=feed_mm_min * uploads.MM_PER_MIN,
+            label=DEMO_LABEL,
+            is_demo=True,
         )
         sign = "plus" if direction == "+" else "minus"
         name = f"DEMO-{axis}_{sign}_{feed_mm_min}mm_min_AE.csv"

@@ -52,20 +52,32 @@ class Server:
                 self.process.wait()
 
 
-def start_server(data_dir: Path, *, demo: bool = True, env: dict[str, str] | None = None,
-                 timeout_s: float = 90.0) -> Server:
+def start_server(
+    data_dir: Path, *, demo: bool = True, env: dict[str, str] | None = None, timeout_s: float = 90.0
+) -> Server:
     """Run ``axiswatch serve`` in a child process and wait until /api/v1/health answers."""
     port = free_port()
     data_dir.mkdir(parents=True, exist_ok=True)
     log_path = data_dir.parent / f"server-{port}.log"
-    args = [sys.executable, "-m", "backend.cli", "serve", "--host", "127.0.0.1",
-            "--port", str(port), "--data-dir", str(data_dir)]
+    args = [
+        sys.executable,
+        "-m",
+        "backend.cli",
+        "serve",
+        "--host",
+        "127.0.0.1",
+        "--port",
+        str(port),
+        "--data-dir",
+        str(data_dir),
+    ]
     if demo:
         args.append("--demo")
     child_env = {**os.environ, **(env or {})}
     with log_path.open("wb") as log:
-        process = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, cwd=REPO,
-                                   env=child_env)
+        process = subprocess.Popen(
+            args, stdout=log, stderr=subprocess.STDOUT, cwd=REPO, env=child_env
+        )
     server = Server(f"http://127.0.0.1:{port}", data_dir, process, log_path)
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:

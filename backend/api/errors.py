@@ -8,7 +8,7 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException
 
 from backend.ingest.errors import IngestError
-from backend.services.uploads import UploadRejected
+from backend.services.uploads import UploadError
 from backend.storage.spool import SpoolError
 
 
@@ -17,8 +17,8 @@ def error_body(status_code: int, message: str, field: str | None = None) -> JSON
 
 
 def install(app: FastAPI) -> None:
-    @app.exception_handler(UploadRejected)
-    async def _rejected(_: Request, exc: UploadRejected) -> JSONResponse:
+    @app.exception_handler(UploadError)
+    async def _rejected(_: Request, exc: UploadError) -> JSONResponse:
         return error_body(exc.status_code, exc.message, exc.field)
 
     @app.exception_handler(SpoolError)

@@ -28,7 +28,7 @@ MM_PER_MIN = 1e-3 / 60.0  # 1 mm/min in m/s
 MAX_FEED_MM_MIN = 200_000.0  # chosen because 4x the GEISS rapid traverse (50000 mm/min)
 
 
-class UploadRejected(Exception):
+class UploadError(Exception):
     """Bad upload input; ``field`` names the form field at fault when there is one."""
 
     def __init__(self, status_code: int, message: str, field: str | None = None) -> None:
@@ -53,33 +53,37 @@ class UploadMeta:
 
 def parse_meta(fields: Mapping[str, str]) -> UploadMeta:
     """Validate the form fields ``machine``, ``axis``, ``direction``, ``feed_mm_min``,
-    ``recorded_at`` and ``label``; raise :class:`UploadRejected` naming the first bad one."""
+    ``recorded_at`` and ``label``; raise :class:`UploadError` naming the first bad one."""
     machine = fields.get("machine", "").strip()
     if not machine:
-        raise UploadRejected(422, "form field 'machine' is required", "machine")
+        raise UploadError(422, "form field 'machine' is required", "machine")
     axis = fields.get("axis", "").strip() or None
     direction = fields.get("direction", "").strip() or None
     if direction not in (None, "+", "-"):
-        raise UploadRejected(422, f"form field 'direction' must be '+' or '-', got {direction!r}",
-                             "direction")
+        raise UploadError(
+            422, f"form field 'direction' must be '+' or '-', got {direction!r}", "direction"
+        )
     feed_m_s = None
     if raw := fields.get("feed_mm_min", "").strip():
         try:
             feed_mm_min = float(raw)
         except ValueError:
-            raise UploadRejected(422, f"form field 'feed_mm_min' is not a number: {raw!r}",
-                                 "feed_mm_min") from None
+            raise UploadError(
+                422, f"form field 'feed_mm_min' is not a number: {raw!r}", "feed_mm_min"
+            ) from None
         if not math.isfinite(feed_mm_min) or not 0 < feed_mm_min <= MAX_FEED_MM_MIN:
-            raise UploadRejected(
-                422, f"form field 'feed_mm_min' must be in (0, {MAX_FEED_MM_MIN:g}] mm/min",
-                "feed_mm_min")
+            raise UploadError(
+                422,
+                f"form field 'feed_mm_min' must be in (0, {MAX_FEED_MM_MIN:g}] mm/min",
+                "feed_mm_min",
+            )
         feed_m_s = feed_mm_min * MM_PER_MIN
     recorded_at = None
     if raw := fields.get("recorded_at", "").strip():
         try:
             recorded_at = datetime.fromisoformat(raw.replace("Z", "+00:00"))
         except ValueError:
-            raise UploadRejected(
+            raise UploadError(
                 422, f"form field 'recorded_at' is not an ISO 8601 time: {raw!r}", "recorded_at"
             ) from None
         if recorded_at.tzinfo is None:
@@ -88,8 +92,9 @@ def parse_meta(fields: Mapping[str, str]) -> UploadMeta:
     return UploadMeta(machine, axis, direction, feed_m_s, recorded_at, label)
 
 
-def store(db: Database, spooled: SpooledFile, meta: UploadMeta, *,
-          chunk_bytes: int) -> tuple[int, bool]:
+def store(
+    db: Database, spooled: SpooledFile, meta: UploadMeta, *, chunk_bytes: int
+) -> tuple[int, bool]:
     """Store a spooled file with its metadata. Returns ``(upload_id, created)``.
 
     The same content (by SHA-256) stored before returns that upload and ``created=False``.
@@ -97,12 +102,15 @@ def store(db: Database, spooled: SpooledFile, meta: UploadMeta, *,
     """
     try:
         if spooled.size == 0:
-            raise UploadRejected(422, "the uploaded file is empty", "file")
+            raise UploadError(422, "the uploaded file is empty", "file")
         kind = sniff_kind(spooled.head)
         if kind is None:
-            raise UploadRejected(
-                415, "file content is not a supported format; expected one of: "
-                + ", ".join(KINDS.values()), "file")
+            raise UploadError(
+                415,
+                "file content is not a supported format; expected one of: "
+                + ", ".join(KINDS.values()),
+                "file",
+            )
         with db.write() as session:
             machine, axis = _resolve_axis(session, meta)
             existing = session.scalar(select(Upload).where(Upload.sha256 == spooled.sha256))
@@ -130,14 +138,22 @@ def store(db: Database, spooled: SpooledFile, meta: UploadMeta, *,
         spooled.path.unlink(missing_ok=True)
 
 
-def store_bytes(db: Database, spool_dir: Path, content: bytes, filename: str, meta: UploadMeta,
-                *, chunk_bytes: int) -> tuple[int, bool]:
+def store_bytes(
+    db: Database,
+    spool_dir: Path,
+    content: bytes,
+    filename: str,
+    meta: UploadMeta,
+    *,
+    chunk_bytes: int,
+) -> tuple[int, bool]:
     """Store content generated in-process (demo data) through the same path as an upload."""
     spool_dir.mkdir(parents=True, exist_ok=True)
     path = spool_dir / (secrets.token_hex(16) + SPOOL_SUFFIX)
     path.write_bytes(content)
-    spooled = SpooledFile(path, filename, len(content), hashlib.sha256(content).hexdigest(),
-                          content[:HEAD_BYTES])
+    spooled = SpooledFile(
+        path, filename, len(content), hashlib.sha256(content).hexdigest(), content[:HEAD_BYTES]
+    )
     return store(db, spooled, meta, chunk_bytes=chunk_bytes)
 
 
@@ -148,31 +164,39 @@ def iter_content(session: Session, upload_id: int) -> Iterator[bytes]:
     ).all()
     for seq in seqs:
         data = session.scalar(
-            select(UploadChunk.data).where(UploadChunk.upload_id == upload_id,
-                                           UploadChunk.seq == seq))
+            select(UploadChunk.data).where(
+                UploadChunk.upload_id == upload_id, UploadChunk.seq == seq
+            )
+        )
         if data is not None:
             yield data
 
 
 def stored_size(session: Session, upload_id: int) -> int:
-    return int(session.scalar(
-        select(func.coalesce(func.sum(func.length(UploadChunk.data)), 0))
-        .where(UploadChunk.upload_id == upload_id)) or 0)
+    return int(
+        session.scalar(
+            select(func.coalesce(func.sum(func.length(UploadChunk.data)), 0)).where(
+                UploadChunk.upload_id == upload_id
+            )
+        )
+        or 0
+    )
 
 
 def _resolve_axis(session: Session, meta: UploadMeta) -> tuple[Machine, Axis | None]:
     machine = session.scalar(select(Machine).where(Machine.name == meta.machine))
     if machine is None:
         known = ", ".join(session.scalars(select(Machine.name).order_by(Machine.name))) or "none"
-        raise UploadRejected(422, f"unknown machine {meta.machine!r} (known: {known})", "machine")
+        raise UploadError(422, f"unknown machine {meta.machine!r} (known: {known})", "machine")
     if meta.axis is None:
         return machine, None
     for axis in machine.axes:
         if axis.name == meta.axis:
             return machine, axis
     known = ", ".join(a.name for a in machine.axes)
-    raise UploadRejected(
-        422, f"unknown axis {meta.axis!r} on machine {machine.name!r} (known: {known})", "axis")
+    raise UploadError(
+        422, f"unknown axis {meta.axis!r} on machine {machine.name!r} (known: {known})", "axis"
+    )
 
 
 def _write_chunks(session: Session, upload_id: int, path: Path, chunk_bytes: int) -> None:

@@ -127,8 +127,11 @@ class _PartCollector:
             self._out = open(self._path, "xb")  # noqa: SIM115 - closed in on_part_end/close
         elif b"filename" in options:
             raise SpoolError(
-                422, f"unexpected file part '{self._name}'; send the file in the part named "
-                f"'{self.file_field}'", field=self.file_field)
+                422,
+                f"unexpected file part '{self._name}'; send the file in the part named "
+                f"'{self.file_field}'",
+                field=self.file_field,
+            )
         elif len(self.result.fields) >= MAX_FIELDS:
             raise SpoolError(422, f"too many form fields (at most {MAX_FIELDS})")
 
@@ -144,7 +147,8 @@ class _PartCollector:
             self._value += chunk
             if len(self._value) > MAX_FIELD_BYTES:
                 raise SpoolError(
-                    422, f"form field '{self._name}' is longer than {MAX_FIELD_BYTES} bytes",
+                    422,
+                    f"form field '{self._name}' is longer than {MAX_FIELD_BYTES} bytes",
                     field=self._name,
                 )
 
@@ -192,7 +196,9 @@ async def spool_multipart(
         except ValueError as exc:
             raise SpoolError(400, "Content-Length is not an integer") from exc
         if declared > max_bytes:
-            raise SpoolError(413, f"request body of {declared} bytes exceeds the limit of {max_bytes}")
+            raise SpoolError(
+                413, f"request body of {declared} bytes exceeds the limit of {max_bytes}"
+            )
 
     collector = _PartCollector(spool_dir, file_field)
     parser = MultipartParser(options[b"boundary"], collector.callbacks())  # type: ignore[arg-type]

@@ -12,11 +12,18 @@ def test_demo_machine_has_the_six_geiss_axes(client: httpx.Client) -> None:
 
 @pytest.mark.parametrize(
     ("axis", "kind", "travel_max", "unit"),
-    [("X", "linear", 2450.0, "mm"), ("Y1", "linear", 1502.0, "mm"), ("Y2", "linear", 1502.0, "mm"),
-     ("Z", "linear", 700.0, "mm"), ("B", "rotary", 100.0, "deg"), ("C", "rotary", 360.0, "deg")],
+    [
+        ("X", "linear", 2450.0, "mm"),
+        ("Y1", "linear", 1502.0, "mm"),
+        ("Y2", "linear", 1502.0, "mm"),
+        ("Z", "linear", 700.0, "mm"),
+        ("B", "rotary", 100.0, "deg"),
+        ("C", "rotary", 360.0, "deg"),
+    ],
 )
-def test_axis_travel_matches_the_thesis(client: httpx.Client, axis: str, kind: str,
-                                        travel_max: float, unit: str) -> None:
+def test_axis_travel_matches_the_thesis(
+    client: httpx.Client, axis: str, kind: str, travel_max: float, unit: str
+) -> None:
     """Travel from thesis sec. 4.3 (X 2450, Y 1502, Z 700 mm); B/C ranges are our choice."""
     geiss = client.get("/api/v1/machines/GEISS").json()
     found = {a["name"]: a for a in geiss["axes"]}[axis]

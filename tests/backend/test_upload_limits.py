@@ -46,12 +46,12 @@ def test_leftover_spool_files_are_swept_at_start(small_server: Server) -> None:
     assert "unacknowledged spool file" in small_server.log()
 
 
-def test_oversize_declared_body_is_413_before_reading(small_server: Server,
-                                                      tmp_path: Path) -> None:
+def test_oversize_declared_body_is_413_before_reading(small_server: Server, tmp_path: Path) -> None:
     big = npy_file(tmp_path / "big.npy", LIMIT // 4 + 1000)
     with httpx.Client(base_url=small_server.url, timeout=60) as c, big.open("rb") as f:
-        response = c.post("/api/v1/uploads", data={"machine": "GEISS"},
-                          files={"file": ("big.npy", f)})
+        response = c.post(
+            "/api/v1/uploads", data={"machine": "GEISS"}, files={"file": ("big.npy", f)}
+        )
     assert response.status_code == 413
     assert str(LIMIT) in response.json()["detail"]
     assert list(small_server.spool_dir.glob("*.part")) == []
@@ -62,16 +62,21 @@ def test_oversize_chunked_body_is_413(small_server: Server, tmp_path: Path) -> N
     boundary = "axiswatchtest"
 
     def body() -> Iterator[bytes]:  # no Content-Length: Transfer-Encoding chunked
-        yield (f"--{boundary}\r\nContent-Disposition: form-data; name=\"machine\"\r\n\r\n"
-               f"GEISS\r\n--{boundary}\r\nContent-Disposition: form-data; name=\"file\"; "
-               f"filename=\"big.npy\"\r\n\r\n").encode()
+        yield (
+            f'--{boundary}\r\nContent-Disposition: form-data; name="machine"\r\n\r\n'
+            f'GEISS\r\n--{boundary}\r\nContent-Disposition: form-data; name="file"; '
+            f'filename="big.npy"\r\n\r\n'
+        ).encode()
         for i in range(0, len(big), 65536):
-            yield big[i:i + 65536]
+            yield big[i : i + 65536]
         yield f"\r\n--{boundary}--\r\n".encode()
 
     with httpx.Client(base_url=small_server.url, timeout=60) as c:
-        response = c.post("/api/v1/uploads", content=body(),
-                          headers={"content-type": f"multipart/form-data; boundary={boundary}"})
+        response = c.post(
+            "/api/v1/uploads",
+            content=body(),
+            headers={"content-type": f"multipart/form-data; boundary={boundary}"},
+        )
     assert response.status_code == 413
     con = sqlite3.connect(f"file:{small_server.db_path}?mode=ro", uri=True)
     assert con.execute("SELECT count(*) FROM uploads WHERE is_demo = 0").fetchone()[0] == 0
@@ -92,12 +97,17 @@ def test_large_upload_keeps_server_memory_flat(server: Server, tmp_path: Path) -
     status = Path(f"/proc/{server.process.pid}/status")
     rss_before = _kib(status.read_text(), "VmRSS")
     with httpx.Client(base_url=server.url, timeout=120) as c, big.open("rb") as f:
-        response = c.post("/api/v1/uploads", data={"machine": "GEISS", "axis": "X"},
-                          files={"file": ("big.npy", f)})
+        response = c.post(
+            "/api/v1/uploads",
+            data={"machine": "GEISS", "axis": "X"},
+            files={"file": ("big.npy", f)},
+        )
     assert response.status_code == 201, response.text
     peak = _kib(status.read_text(), "VmHWM")
     growth_mib = (peak - rss_before) / 1024
     # Holding the body in memory even once would add ~96 MiB.
-    assert growth_mib < 40, f"server peak memory grew {growth_mib:.0f} MiB for a {size_mib} MiB upload"
+    assert growth_mib < 40, (
+        f"server peak memory grew {growth_mib:.0f} MiB for a {size_mib} MiB upload"
+    )
     digest = hashlib.sha256(big.read_bytes()).hexdigest()
     assert response.json()["sha256"] == digest

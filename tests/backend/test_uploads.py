@@ -28,7 +28,9 @@ def wav_bytes(seed: int, n: int = 20_000) -> bytes:
         w.setnchannels(1)
         w.setsampwidth(2)
         w.setframerate(48_000)
-        w.writeframes(np.random.default_rng(seed).integers(-3000, 3000, n, dtype=np.int16).tobytes())
+        w.writeframes(
+            np.random.default_rng(seed).integers(-3000, 3000, n, dtype=np.int16).tobytes()
+        )
     return buf.getvalue()
 
 
@@ -54,18 +56,21 @@ def stored_bytes(server: Server, upload_id: int) -> bytes:
         con.close()
 
 
-def post(client: httpx.Client, content: bytes, filename: str = "capture.npy",
-         **fields: str) -> httpx.Response:
+def post(
+    client: httpx.Client, content: bytes, filename: str = "capture.npy", **fields: str
+) -> httpx.Response:
     data = {"machine": "GEISS", "axis": "Y1", **fields}
     data = {k: v for k, v in data.items() if v is not None}
     return client.post("/api/v1/uploads", data=data, files={"file": (filename, content)})
 
 
-def test_upload_is_stored_whole_and_its_sha256_matches(client: httpx.Client,
-                                                        server: Server) -> None:
+def test_upload_is_stored_whole_and_its_sha256_matches(
+    client: httpx.Client, server: Server
+) -> None:
     content = npy_bytes(seed=101)
-    response = post(client, content, direction="+", feed_mm_min="10000",
-                    recorded_at="2026-11-30T08:15:00Z")
+    response = post(
+        client, content, direction="+", feed_mm_min="10000", recorded_at="2026-11-30T08:15:00Z"
+    )
     assert response.status_code == 201, response.text
     body = response.json()
     digest = hashlib.sha256(content).hexdigest()
@@ -96,8 +101,7 @@ def test_identical_content_is_deduplicated(client: httpx.Client, server: Server)
     assert db_counts(server) == before
 
 
-def test_content_spanning_several_chunks_round_trips(client: httpx.Client,
-                                                     server: Server) -> None:
+def test_content_spanning_several_chunks_round_trips(client: httpx.Client, server: Server) -> None:
     content = npy_bytes(seed=5, n=700_000)  # 2.8 MB: three 1 MiB chunks
     response = post(client, content)
     assert response.status_code == 201
@@ -133,8 +137,9 @@ def test_bad_metadata_is_422_naming_the_field_and_stores_nothing(
 
 def test_missing_file_part_is_422(client: httpx.Client, server: Server) -> None:
     before = db_counts(server)
-    response = client.post("/api/v1/uploads", data={"machine": "GEISS"},
-                           files={"other": ("x.npy", npy_bytes(3))})
+    response = client.post(
+        "/api/v1/uploads", data={"machine": "GEISS"}, files={"other": ("x.npy", npy_bytes(3))}
+    )
     assert response.status_code == 422
     assert response.json()["field"] == "file"
     assert db_counts(server) == before
@@ -148,8 +153,9 @@ def test_empty_file_is_422(client: httpx.Client, server: Server) -> None:
     assert db_counts(server) == before
 
 
-def test_unknown_binary_is_415_listing_supported_formats(client: httpx.Client,
-                                                          server: Server) -> None:
+def test_unknown_binary_is_415_listing_supported_formats(
+    client: httpx.Client, server: Server
+) -> None:
     before = db_counts(server)
     response = post(client, bytes(range(256)) * 64, filename="capture.csv")
     assert response.status_code == 415
@@ -159,8 +165,9 @@ def test_unknown_binary_is_415_listing_supported_formats(client: httpx.Client,
 
 
 def test_not_multipart_is_415(client: httpx.Client) -> None:
-    response = client.post("/api/v1/uploads", content=b"{}",
-                           headers={"content-type": "application/json"})
+    response = client.post(
+        "/api/v1/uploads", content=b"{}", headers={"content-type": "application/json"}
+    )
     assert response.status_code == 415
     assert "multipart/form-data" in response.json()["detail"]
 

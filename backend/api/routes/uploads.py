@@ -62,7 +62,7 @@ async def create_upload(request: Request, db: DatabaseDep, settings: SettingsDep
     )
     try:
         if spooled.file is None:
-            raise service.UploadRejected(422, "multipart part 'file' is required", "file")
+            raise service.UploadError(422, "multipart part 'file' is required", "file")
         meta = service.parse_meta(spooled.fields)
         upload_id, created = await run_in_threadpool(
             service.store, db, spooled.file, meta, chunk_bytes=settings.blob_chunk_bytes
@@ -71,8 +71,9 @@ async def create_upload(request: Request, db: DatabaseDep, settings: SettingsDep
         spooled.discard()
     with db.read() as session:
         upload = session.get_one(Upload, upload_id)
-        body = UploadCreated(id=upload.id, kind=upload.kind, sha256=upload.sha256,
-                             status=upload.status)
+        body = UploadCreated(
+            id=upload.id, kind=upload.kind, sha256=upload.sha256, status=upload.status
+        )
     return JSONResponse(body.model_dump(), status_code=201 if created else 200)
 
 
@@ -96,8 +97,9 @@ def list_uploads(
 
 @router.get("/{upload_id}", response_model=UploadOut)
 def get_upload(upload_id: int, session: ReadSessionDep) -> UploadOut:
-    upload = session.get(Upload, upload_id, options=[joinedload(Upload.machine),
-                                                     joinedload(Upload.axis)])
+    upload = session.get(
+        Upload, upload_id, options=[joinedload(Upload.machine), joinedload(Upload.axis)]
+    )
     if upload is None:
         raise HTTPException(404, f"upload {upload_id} not found")
     return UploadOut.of(upload)

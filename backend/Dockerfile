@@ -1,0 +1,15 @@
+# AxisWatch app image: `docker compose up` from the repository root builds it.
+FROM python:3.11-slim
+
+ENV PYTHONDONTWRITEBYTECODE=1 PYTHONUNBUFFERED=1 PIP_NO_CACHE_DIR=1
+WORKDIR /app
+COPY pyproject.toml README.md ./
+COPY backend ./backend
+COPY sim_core ./sim_core
+COPY frontend ./frontend
+RUN pip install . && useradd --system --uid 10001 axiswatch \
+    && mkdir /data && chown axiswatch /data
+USER axiswatch
+VOLUME ["/data"]
+EXPOSE 8000
+CMD ["axiswatch", "serve", "--host", "0.0.0.0", "--port", "8000", "--data-dir", "/data"]
