@@ -1,0 +1,107 @@
+"""Acoustic-emission features (SPEC section 4; thesis ch. 6-7; EN 1330-9 hit terms).
+
+One small pure function per feature, SI units (V, s, Hz, V^2 s), sample rate as ``fs=``;
+dB_AE (re 1 uV) and Vallen eu (1e-14 V^2 s) only in names that say so.
+:func:`compute_features` computes them all for one record in one fast call.
+"""
+
+from sim_core.ae.envelope import envelope, envelope_peaks
+from sim_core.ae.features import UNITS, AEFeatures, compute_features, warm_up
+from sim_core.ae.filters import (
+    BAND_HZ,
+    NYQUIST_FRACTION,
+    ORDER,
+    bandpass,
+    butter_sos,
+    effective_band,
+    highpass,
+    zero_phase_gain,
+)
+from sim_core.ae.hits import HDT_S, HLT_S, Hits, counts, detect_hits, empty_hits, hit_bounds
+from sim_core.ae.position import nut_position, nut_position_from_trace
+from sim_core.ae.spectrum import (
+    BAND_WIDTH_HZ,
+    amplitude_spectrum,
+    band_edges,
+    band_energies,
+    band_energies_from_rfft,
+    fft_length,
+)
+from sim_core.ae.statistics import (
+    EU_V2S,
+    V_REF_DB_AE,
+    amplitude_db,
+    asl,
+    em_spike_windows,
+    energy,
+    energy_eu,
+    excess_kurtosis,
+    max_rate_of_change,
+    mean,
+    peak_max,
+    peak_min,
+    peak_to_peak,
+    remove_mean,
+    rms,
+    rms_windowed,
+    signal_strength,
+    skewness,
+    snr,
+    std,
+    variance,
+    window_samples,
+)
+
+__all__ = [
+    "BAND_HZ",
+    "BAND_WIDTH_HZ",
+    "EU_V2S",
+    "HDT_S",
+    "HLT_S",
+    "NYQUIST_FRACTION",
+    "ORDER",
+    "UNITS",
+    "V_REF_DB_AE",
+    "AEFeatures",
+    "Hits",
+    "amplitude_db",
+    "amplitude_spectrum",
+    "asl",
+    "band_edges",
+    "band_energies",
+    "band_energies_from_rfft",
+    "bandpass",
+    "butter_sos",
+    "compute_features",
+    "counts",
+    "detect_hits",
+    "effective_band",
+    "em_spike_windows",
+    "empty_hits",
+    "energy",
+    "energy_eu",
+    "envelope",
+    "envelope_peaks",
+    "excess_kurtosis",
+    "fft_length",
+    "highpass",
+    "hit_bounds",
+    "max_rate_of_change",
+    "mean",
+    "nut_position",
+    "nut_position_from_trace",
+    "peak_max",
+    "peak_min",
+    "peak_to_peak",
+    "remove_mean",
+    "rms",
+    "rms_windowed",
+    "signal_strength",
+    "skewness",
+    "snr",
+    "std",
+    "variance",
+    "warm_up",
+    "window_samples",
+    "zero_phase_gain",
+]

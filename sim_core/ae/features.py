@@ -1,0 +1,235 @@
+"""All features of one AE record in one call, fast (FFT-domain zero-phase filter + numba).
+
+:func:`compute_features` gives the same values as composing the small functions of
+:mod:`~sim_core.ae.statistics`, :mod:`~sim_core.ae.spectrum`, :mod:`~sim_core.ae.hits`
+and :mod:`~sim_core.ae.envelope` on ``bandpass(x, method="fft")``; the tests hold them equal.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import Any, NamedTuple
+
+import numpy as np
+import scipy.fft
+from numpy.typing import ArrayLike, NDArray
+
+from sim_core.ae import _kernels
+from sim_core.ae.filters import BAND_HZ, ORDER, effective_band, zero_phase_gain
+from sim_core.ae.hits import HDT_S, HLT_S, Hits, empty_hits
+from sim_core.ae.spectrum import BAND_WIDTH_HZ, band_edges, band_energies_from_rfft, fft_length
+from sim_core.ae.statistics import EU_V2S, amplitude_db, window_samples
+
+#: Units of the scalar and array fields of :class:`AEFeatures` (for API responses).
+UNITS = {
+    "fs": "Hz",
+    "band_hz": "Hz",
+    "offset": "V",
+    "rms": "V",
+    "energy": "V^2 s",
+    "energy_eu": "eu (1e-14 V^2 s)",
+    "max": "V",
+    "min": "V",
+    "p2p": "V",
+    "mean": "V",
+    "variance": "V^2",
+    "std": "V",
+    "skewness": "1",
+    "kurtosis": "1 (excess)",
+    "max_rate": "V/s",
+    "signal_strength": "V s",
+    "asl": "dB_AE",
+    "window_s": "s",
+    "rms_windows": "V",
+    "band_edges_hz": "Hz",
+    "band_energies": "V^2 s",
+    "threshold": "V",
+    "envelope": "V",
+}
+
+
+class AEFeatures(NamedTuple):
+    """Features of one record; statistics are of the band-passed record."""
+
+    fs: float
+    n_samples: int
+    band_hz: tuple[float | None, float | None]
+    offset: float
+    rms: float
+    energy: float
+    energy_eu: float
+    max: float
+    min: float
+    p2p: float
+    mean: float
+    variance: float
+    std: float
+    skewness: float
+    kurtosis: float
+    max_rate: float
+    signal_strength: float
+    asl: float
+    window_s: float
+    rms_windows: NDArray[np.float64]
+    band_edges_hz: NDArray[np.float64]
+    band_energies: NDArray[np.float64]
+    threshold: float | None
+    hits: Hits
+    envelope: NDArray[np.floating] | None
+    filtered: NDArray[np.floating] | None
+
+    def scalars(self) -> dict[str, Any]:
+        """The scalar features as a plain dict (JSON-ready; arrays and hits left out)."""
+        skip = {"rms_windows", "band_edges_hz", "band_energies", "hits", "envelope", "filtered"}
+        return {k: v for k, v in self._asdict().items() if k not in skip}
+
+
+@lru_cache(maxsize=64)
+def _gain(
+    n_fft: int, fs: float, lo: float | None, hi: float | None, order: int, dtype: str
+) -> NDArray[np.floating]:
+    if lo is None and hi is None:  # no filter asked for
+        g = np.ones(n_fft // 2 + 1, dtype=dtype)
+    else:
+        g = zero_phase_gain(n_fft, fs, lo, hi, order).astype(dtype)
+    # H{y} needs the gain without its DC and Nyquist bins (their sign is undefined)
+    g[0] = 0.0
+    if n_fft % 2 == 0:
+        g[-1] = 0.0
+    g.setflags(write=False)
+    return g
+
+
+def compute_features(
+    x: ArrayLike,
+    fs: float,
+    *,
+    band_hz: tuple[float | None, float | None] = BAND_HZ,
+    order: int = ORDER,
+    threshold: float | None = None,
+    hdt_s: float = HDT_S,
+    hlt_s: float = HLT_S,
+    window_s: float = 10e-3,
+    band_width_hz: float = BAND_WIDTH_HZ,
+    keep_envelope: bool = True,
+    keep_filtered: bool = False,
+) -> AEFeatures:
+    """Band-pass, envelope, statistics, windowed RMS, band energies and hits of a record.
+
+    Parameters
+    ----------
+    x
+        Samples, V (float32 stays float32 through the FFTs, anything else is float64).
+    fs
+        Sample rate, Hz.
+    band_hz
+        Zero-phase Butterworth pass band ``(low, high)``, Hz (an edge may be ``None``); the
+        upper edge is clamped below Nyquist (:func:`~sim_core.ae.filters.effective_band`);
+        ``(None, None)`` leaves the record unfiltered (already conditioned by an instrument).
+    order
+        Butterworth order per edge.
+    threshold
+        Hit threshold, V; ``None`` finds no hits.
+    hdt_s, hlt_s
+        Hit-definition and hit-lockout time, s.
+    window_s
+        RMS window, s (10 ms, thesis sec. 7.1.3.2).
+    band_width_hz
+        Width of the energy bands, Hz; the bands are of the raw record, mean removed.
+    keep_envelope, keep_filtered
+        Return the envelope / band-passed record (else ``None``).
+
+    Returns
+    -------
+    AEFeatures
+        Named values in SI units (see :data:`UNITS`).
+    """
+    a = np.asarray(x)
+    if a.ndim != 1 or a.size < 2:
+        raise ValueError(f"x must be a 1-D record of >= 2 samples, got shape {a.shape}")
+    if a.dtype != np.float32:
+        a = a.astype(np.float64, copy=False)
+    n = a.size
+    lo, hi = effective_band(fs, *band_hz)
+    offset = float(np.mean(a, dtype=np.float64))
+    nf = fft_length(n)
+    n_fft = n if n == nf else scipy.fft.next_fast_len(n, real=True)
+    spec = scipy.fft.rfft(a, n=n_fft)
+    spec_nf = spec if n_fft == nf else scipy.fft.rfft(a[:nf])
+    bands = band_energies_from_rfft(spec_nf, fs=fs, nf=nf, width_hz=band_width_hz, remove_mean=True)
+
+    gain = _gain(n_fft, float(fs), lo, hi, order, a.dtype.str)
+    pair = np.empty((2, spec.size), dtype=spec.dtype)
+    np.multiply(spec, gain, out=pair[0])
+    # -j sgn(f) Y(f) on f >= 0: the spectrum of the Hilbert transform
+    pair[1].real = pair[0].imag
+    pair[1].imag = -pair[0].real
+    y, yh = scipy.fft.irfft(pair, n=n_fft, axis=-1)[:, :n]
+    y = np.ascontiguousarray(y)
+    yh = np.ascontiguousarray(yh) if keep_envelope else yh[:0]
+    mu = float(np.mean(y, dtype=np.float64))
+
+    w = window_samples(fs, window_s)
+    sum_sq, sum_abs, m2, m3, m4, y_max, y_min, step, rms_win, env = _kernels.moments_pass(
+        y, yh, mu, w
+    )
+    hits = empty_hits()
+    if threshold is not None:
+        if not threshold > 0:
+            raise ValueError(f"threshold must be > 0 V, got {threshold}")
+        hits = _hits(y, fs, threshold, hdt_s, hlt_s)
+    e = sum_sq / fs
+    return AEFeatures(
+        fs=float(fs),
+        n_samples=n,
+        band_hz=(lo, hi),
+        offset=offset,
+        rms=float(np.sqrt(sum_sq / n)),
+        energy=e,
+        energy_eu=e / EU_V2S,
+        max=y_max,
+        min=y_min,
+        p2p=y_max - y_min,
+        mean=mu,
+        variance=m2,
+        std=float(np.sqrt(m2)),
+        skewness=m3 / m2**1.5 if m2 > 0 else 0.0,
+        kurtosis=m4 / (m2 * m2) - 3.0 if m2 > 0 else 0.0,
+        max_rate=step * fs,
+        signal_strength=sum_abs / fs,
+        asl=float(amplitude_db(sum_abs / n)),
+        window_s=w / fs,
+        rms_windows=rms_win,
+        band_edges_hz=band_edges(fs, band_width_hz),
+        band_energies=bands,
+        threshold=threshold,
+        hits=hits,
+        envelope=env if keep_envelope else None,
+        filtered=y if keep_filtered else None,
+    )
+
+
+def _hits(y: NDArray[np.floating], fs: float, threshold: float, hdt_s: float, hlt_s: float) -> Hits:
+    hdt = window_samples(fs, hdt_s)
+    hlt = round(hlt_s * fs)
+    start, stop, peak, cnt, cnt_pk, sq, ab = _kernels.hits_pass(y, float(threshold), hdt, hlt)
+    return Hits(
+        start=start,
+        stop=stop,
+        peak=peak,
+        arrival_s=start / fs,
+        amplitude_v=np.abs(y[peak]).astype(np.float64),
+        rise_time_s=(peak - start) / fs,
+        duration_s=(stop - start) / fs,
+        counts=cnt,
+        counts_to_peak=cnt_pk,
+        energy=sq / fs,
+        signal_strength=ab / fs,
+    )
+
+
+def warm_up() -> None:
+    """Compile the numba kernels (``cache=True`` keeps them on disk); call at start-up."""
+    rng = np.random.default_rng(0)
+    for dtype in (np.float32, np.float64):
+        compute_features(rng.standard_normal(4096).astype(dtype), 1e6, threshold=1.0)

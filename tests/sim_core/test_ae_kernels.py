@@ -1,0 +1,125 @@
+"""The numba passes and compute_features against the plain functions they stand for."""
+
+import numpy as np
+import pytest
+import scipy.fft
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from sim_core import ae
+from sim_core.ae import _kernels
+
+FS = 1e6
+
+
+def record(seed: int, n: int, n_bursts: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    x = rng.standard_normal(n) * 1e-3
+    for at in rng.integers(0, n, n_bursts):
+        m = min(n - at, int(rng.integers(20, 800)))
+        t = np.arange(m)
+        x[at : at + m] += (
+            rng.uniform(5e-3, 0.1)
+            * np.exp(-t / rng.uniform(20, 200))
+            * np.sin(2 * np.pi * rng.uniform(0.05, 0.4) * t)
+        )
+    return x
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 10_000),
+    n=st.integers(1, 6000),
+    n_bursts=st.integers(0, 6),
+    thr=st.sampled_from([2e-3, 4e-3, 1e-2]),
+    hdt=st.integers(1, 300),
+    hlt=st.integers(0, 300),
+)
+def test_hits_kernel_equals_plain(
+    seed: int, n: int, n_bursts: int, thr: float, hdt: int, hlt: int
+) -> None:
+    x = record(seed, n, n_bursts)
+    plain = ae.detect_hits(x, fs=FS, threshold=thr, hdt_s=hdt / FS, hlt_s=hlt / FS)
+    for kernel in (_kernels.hits_pass, _kernels.hits_pass.py_func):
+        start, stop, peak, cnt, cnt_pk, sq, ab = kernel(x, thr, hdt, hlt)
+        np.testing.assert_array_equal(start, plain.start)
+        np.testing.assert_array_equal(stop, plain.stop)
+        np.testing.assert_array_equal(peak, plain.peak)
+        np.testing.assert_array_equal(cnt, plain.counts)
+        np.testing.assert_array_equal(cnt_pk, plain.counts_to_peak)
+        np.testing.assert_allclose(sq / FS, plain.energy, rtol=1e-12)
+        np.testing.assert_allclose(ab / FS, plain.signal_strength, rtol=1e-12)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(2, 5000), w=st.integers(1, 700))
+def test_moments_kernel_equals_plain(seed: int, n: int, w: int) -> None:
+    x = record(seed, n, 2) + 0.01
+    yh = np.roll(x, 1)
+    mu = float(np.mean(x))
+    for kernel in (_kernels.moments_pass, _kernels.moments_pass.py_func):
+        sum_sq, sum_abs, m2, m3, m4, y_max, y_min, step, rms_win, env = kernel(x, yh, mu, w)
+        assert sum_sq == pytest.approx(np.sum(x**2), rel=1e-12)
+        assert sum_abs == pytest.approx(np.sum(np.abs(x)), rel=1e-12)
+        assert m2 == pytest.approx(ae.variance(x), rel=1e-9)
+        assert m3 / m2**1.5 == pytest.approx(ae.skewness(x), rel=1e-7, abs=1e-9)
+        assert m4 / m2**2 - 3 == pytest.approx(ae.excess_kurtosis(x), rel=1e-7, abs=1e-9)
+        assert (y_max, y_min) == (ae.peak_max(x), ae.peak_min(x))
+        assert step * FS == pytest.approx(ae.max_rate_of_change(x, fs=FS), rel=1e-12)
+        np.testing.assert_allclose(rms_win, ae.rms_windowed(x, fs=FS, window_s=w / FS), rtol=1e-12)
+        np.testing.assert_allclose(env, np.hypot(x, yh), rtol=1e-12)
+    assert _kernels.moments_pass(x, yh[:0], mu, w)[-1].size == 0
+
+
+@pytest.mark.parametrize("n", [131072, 50_000])
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_compute_features_equals_the_small_functions(n: int, dtype: type) -> None:
+    x = (record(3, n, 8) + 2e-3).astype(dtype)
+    thr = 5e-3
+    f = ae.compute_features(x, FS, threshold=thr, keep_filtered=True)
+    y = ae.bandpass(x.astype(np.float64), fs=FS, method="fft")
+    # float32 FFTs carry ~1e-7 relative rounding; float64 ~1e-15
+    rtol = 1e-5 if dtype == np.float32 else 1e-9
+    scale = float(np.max(np.abs(y)))
+    assert f.filtered is not None and f.envelope is not None
+    np.testing.assert_allclose(f.filtered, y, rtol=0, atol=rtol * scale)
+    n_fft = scipy.fft.next_fast_len(n, real=True)
+    env_ref = ae.envelope(np.concatenate([y, np.zeros(n_fft - n)]))[:n]
+    np.testing.assert_allclose(f.envelope, env_ref, rtol=0, atol=rtol * scale)
+    assert f.band_hz == (50e3, 450e3)
+    assert f.offset == pytest.approx(ae.mean(x), rel=1e-6)
+    for name, ref in [
+        ("rms", ae.rms(y)),
+        ("energy", ae.energy(y, fs=FS)),
+        ("energy_eu", ae.energy_eu(y, fs=FS)),
+        ("max", ae.peak_max(y)),
+        ("min", ae.peak_min(y)),
+        ("p2p", ae.peak_to_peak(y)),
+        ("variance", ae.variance(y)),
+        ("std", ae.std(y)),
+        ("skewness", ae.skewness(y)),
+        ("kurtosis", ae.excess_kurtosis(y)),
+        ("max_rate", ae.max_rate_of_change(y, fs=FS)),
+        ("signal_strength", ae.signal_strength(y, fs=FS)),
+        ("asl", ae.asl(y)),
+    ]:
+        assert getattr(f, name) == pytest.approx(ref, rel=100 * rtol), name
+    assert abs(f.mean) < 1e-6 * scale
+    np.testing.assert_allclose(f.rms_windows, ae.rms_windowed(y, fs=FS), rtol=100 * rtol)
+    x0 = x.astype(np.float64)
+    bands = ae.band_energies(ae.remove_mean(x0[: ae.fft_length(n)]), fs=FS)
+    np.testing.assert_allclose(f.band_energies, bands, rtol=100 * rtol)
+    plain = ae.detect_hits(f.filtered, fs=FS, threshold=thr)
+    assert f.hits.start.size > 0
+    np.testing.assert_array_equal(f.hits.start, plain.start)
+    np.testing.assert_array_equal(f.hits.counts, plain.counts)
+    np.testing.assert_allclose(f.hits.energy, plain.energy, rtol=1e-6)  # summation order
+    assert f.hits.as_rows()[0].keys() >= {"arrival_s", "amplitude_db", "energy_eu"}
+    assert set(f.scalars()) <= set(ae.UNITS) | {"n_samples"}
+
+
+def test_compute_features_rejects_bad_input() -> None:
+    with pytest.raises(ValueError, match="1-D"):
+        ae.compute_features(np.zeros((2, 2)), FS)
+    with pytest.raises(ValueError, match="threshold"):
+        ae.compute_features(np.ones(100), FS, threshold=-1.0)
