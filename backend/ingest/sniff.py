@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import re
+from backend.ingest.sinumerik import is_sinumerik_trace
 
 # The kinds the product accepts, with what a user would call them.
 KINDS: dict[str, str] = {
@@ -18,8 +18,6 @@ KINDS: dict[str, str] = {
 }
 
 HEAD_BYTES = 64 * 1024
-
-_CSV_LINE = re.compile(rb"^[^\x00]*?[;,\t][^\x00]*$")
 
 
 def sniff_kind(head: bytes) -> str | None:
@@ -40,10 +38,10 @@ def sniff_kind(head: bytes) -> str | None:
         return "wav"
     if head.startswith(b"SQLite format 3\x00"):
         return _sniff_vallen(head)
+    if is_sinumerik_trace(head):
+        return "sinumerik_trace"
     text = head.lstrip(b"\xef\xbb\xbf \t\r\n")
-    if text.startswith(b"<"):
-        return "sinumerik_trace" if b"<traceSession" in head else None
-    return _sniff_csv(text)
+    return None if text.startswith(b"<") else _sniff_csv(text)
 
 
 def _sniff_vallen(head: bytes) -> str | None:

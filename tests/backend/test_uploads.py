@@ -184,6 +184,7 @@ def test_client_filename_is_metadata_only(client: httpx.Client, server: Server) 
 def test_demo_uploads_are_labelled_demo_data(client: httpx.Client) -> None:
     demo = [u for u in client.get("/api/v1/uploads").json() if u["is_demo"]]
     assert demo, "the --demo server stores demo uploads"
+    assert {"sinumerik_trace", "csv"} <= {u["kind"] for u in demo}
     for u in demo:
         assert u["label"] == "demo data"
         assert u["original_filename"].startswith("DEMO-")
