@@ -1,6 +1,97 @@
 """AxisWatch science core: drive models and acoustic-emission features.
 
 Importable without the web stack (numpy, scipy, numba only).
+
+Drive model symbols (SI inside; non-SI only at the edges, with the unit in the name):
+
+=========  ==========================================  ==============
+symbol     meaning                                     unit
+=========  ==========================================  ==============
+R_s        stator resistance per phase                 ohm
+L_d, L_q   d/q inductances                             H
+psi_f      magnet flux linkage (amplitude-invariant)   Wb
+p          pole pairs                                  -
+i_d, i_q   d/q currents (peak phase values)            A
+u_d, u_q   d/q voltages                                V
+u_dc       DC-link voltage                             V
+theta_M    motor angle                                 rad
+w_M        motor speed                                 rad/s
+tau_M      motor torque                                N m
+J_M, J_1   rotor / motor-side inertia                  kg m^2
+r          load units per motor radian                 m/rad | rad/rad
+x_L, v_L   load position, speed                        m, m/s | rad, rad/s
+m_2        load mass / inertia                         kg | kg m^2
+k, d       drive-train stiffness, damping              N/m, N s/m
+lead       ballscrew lead h_S                          m
+F_a        axial nut force                             N
+F_f        load-side friction force                    N
+kv         position-loop gain                          1/s
+T_c        current-control period                      s
+=========  ==========================================  ==============
 """
 
-__all__: list[str] = []
+from .analytic import (
+    kv_bound,
+    position_loop_tf,
+    two_mass_frequencies,
+    velocity_loop_T_v,
+)
+from .control import (
+    AxisConfig,
+    CurrentControlConfig,
+    PositionControlConfig,
+    SolverConfig,
+    SpeedControlConfig,
+    kv_from_siemens,
+    kv_to_siemens,
+)
+from .machines import GEISS_AXES, GEISS_GANTRY, Axis, AxisParams, GantryParams
+from .profiles import (
+    G01Moves,
+    JerkLimited,
+    LoadTable,
+    Ramp,
+    Sampled,
+    Sine,
+    Step,
+    Trapezoid,
+    Triangle,
+)
+from .results import SimulationError, SimulationResult
+from .simulation import parameter_names, run_scenario, simulate, warm_up, with_overrides
+
+__all__: list[str] = [
+    # drive model (sim_core.simulation, .machines, .profiles, .analytic)
+    "GEISS_AXES",
+    "GEISS_GANTRY",
+    "Axis",
+    "AxisConfig",
+    "AxisParams",
+    "CurrentControlConfig",
+    "G01Moves",
+    "GantryParams",
+    "JerkLimited",
+    "LoadTable",
+    "PositionControlConfig",
+    "Ramp",
+    "Sampled",
+    "SimulationError",
+    "SimulationResult",
+    "Sine",
+    "SolverConfig",
+    "SpeedControlConfig",
+    "Step",
+    "Trapezoid",
+    "Triangle",
+    "kv_bound",
+    "kv_from_siemens",
+    "kv_to_siemens",
+    "parameter_names",
+    "position_loop_tf",
+    "run_scenario",
+    "simulate",
+    "two_mass_frequencies",
+    "velocity_loop_T_v",
+    "warm_up",
+    "with_overrides",
+]

@@ -1,0 +1,444 @@
+"""The one jitted multi-rate loop: all axes of a run, stepped together.
+
+Private: :func:`sim_core.simulation.simulate` validates and packs the inputs. Rates: plant and
+current control every ``T_c`` (with ``n_sub`` plant sub-steps), speed control every
+``n_speed`` periods, position control every ``n_position`` periods. Integration: currents
+semi-implicit (resistance implicit, cross-coupling Gauss-Seidel), mechanics semi-implicit
+Euler with friction and the gantry coupling applied before positions are advanced; friction
+enters through its secant, implicitly.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from .control import pi_step
+from .friction import stribeck_secant
+from .pmsm import field_weakening_i_d, torque
+from .transforms import abc_to_dq, dq_to_abc
+
+# Recorded signals, in this order (last index of ``out``).
+SIGNALS = (
+    "x_ref",  # position setpoint, m | rad
+    "x_L",  # load position, m | rad
+    "x_M",  # motor position seen at the load, r theta_M, m | rad
+    "e",  # following error x_ref - x_meas, m | rad
+    "w_M",  # motor speed, rad/s
+    "v_L",  # load speed, m/s | rad/s
+    "i_d",  # A (peak)
+    "i_q",  # A (peak)
+    "u_d",  # V (peak)
+    "u_q",  # V (peak)
+    "tau_M",  # motor torque, N m
+    "tau_ref",  # torque setpoint (speed-controller output), N m
+    "w_ref",  # speed setpoint, rad/s
+    "w_meas",  # filtered speed measurement, rad/s
+    "F_f",  # load-side friction force, N | N m
+    "tau_f",  # motor-side (bearing) friction torque, N m
+    "F_a",  # axial nut force (spring + damper), N | N m
+    "F_c",  # gantry coupling force on this side, N
+    "E_el",  # electrical energy in, 1.5 (u_d i_d + u_q i_q) integrated, J
+    "E_cu",  # copper losses, J
+    "E_loss",  # friction + damper losses, J
+    "E_ext",  # work done against external loads, J
+    "E_stored",  # kinetic + spring + magnetic energy now, J
+)
+N_SIG = len(SIGNALS)
+S = {name: i for i, name in enumerate(SIGNALS)}
+DIVERGED_STATES = ("", "i_d", "i_q", "w_M", "v_L", "spring deflection r theta_M - x_L")
+
+
+class AxisArrays(NamedTuple):
+    """Per-axis parameters, each a float64 array over the axes of the run (SI)."""
+
+    R_s: np.ndarray
+    L_d: np.ndarray
+    L_q: np.ndarray
+    psi_f: np.ndarray
+    p: np.ndarray
+    i_max: np.ndarray
+    w_max: np.ndarray
+    u_max: np.ndarray
+    u_dc: np.ndarray
+    J_1: np.ndarray
+    r: np.ndarray
+    m_2: np.ndarray
+    k: np.ndarray
+    d: np.ndarray
+    b: np.ndarray
+    rigid: np.ndarray
+    F_c: np.ndarray
+    F_s: np.ndarray
+    v_s: np.ndarray
+    delta: np.ndarray
+    sigma: np.ndarray
+    v_eps: np.ndarray
+    T_f: np.ndarray
+    k_Td: np.ndarray
+    B_M: np.ndarray
+    w_eps: np.ndarray
+    q_M: np.ndarray
+    q_L: np.ndarray
+    direct: np.ndarray
+    pos_src: np.ndarray  # int64: axis whose measured position closes this position loop
+    partner: np.ndarray  # int64: gantry partner axis or -1
+    k_cpl: np.ndarray
+    d_cpl: np.ndarray
+    alpha_c: np.ndarray
+    fw: np.ndarray
+    K_p_w: np.ndarray
+    K_i_w: np.ndarray
+    tau_max: np.ndarray
+    a_ramp: np.ndarray
+    a_lp: np.ndarray
+    kv: np.ndarray
+    ff_v: np.ndarray
+    ff_t: np.ndarray
+    J_eq: np.ndarray
+
+
+class SolverArrays(NamedTuple):
+    """Scalar solver settings."""
+
+    T_c: float
+    n_speed: int
+    n_position: int
+    n_sub: int
+    n_steps: int
+    n_dec: int
+    pwm: int
+    f_pwm: float
+
+
+@njit(cache=True)
+def _quantise(x: float, q: float) -> float:
+    if q > 0.0:
+        return q * math.floor(x / q + 0.5)
+    return x
+
+
+@njit(cache=True)
+def _table(t: float, tt: np.ndarray, vv: np.ndarray) -> float:
+    """Piecewise-linear breakpoint table, held beyond its ends (duplicate times = steps)."""
+    n = tt.shape[0]
+    if t <= tt[0]:
+        return vv[0]
+    if t >= tt[n - 1]:
+        return vv[n - 1]
+    j = np.searchsorted(tt, t, side="right") - 1
+    h = tt[j + 1] - tt[j]
+    if h <= 0.0:
+        return vv[j + 1]
+    return vv[j] + (vv[j + 1] - vv[j]) * (t - tt[j]) / h
+
+
+@njit(cache=True)
+def _spring(delta: float, ddot: float, k: float, d: float, b: float) -> tuple[float, float]:
+    """Spring + damper force over a dead band of total width ``b``; returns (F, dead-band
+    deflection used by the spring)."""
+    half = 0.5 * b
+    if delta > half:
+        de = delta - half
+    elif delta < -half:
+        de = delta + half
+    else:
+        return 0.0, 0.0
+    return k * de + d * ddot, de
+
+
+@njit(cache=True)
+def run(
+    P: AxisArrays,
+    Sv: SolverArrays,
+    x_ref: np.ndarray,
+    v_ref: np.ndarray,
+    a_ref: np.ndarray,
+    tabM_t: np.ndarray,
+    tabM_v: np.ndarray,
+    tabL_t: np.ndarray,
+    tabL_v: np.ndarray,
+    tau_exc: np.ndarray,
+    theta0: np.ndarray,
+    x0: np.ndarray,
+    out: np.ndarray,
+) -> np.ndarray:
+    """Step all axes; fill ``out[n_rec, n_axes, N_SIG]``; return ``[status, step, axis, state]``.
+
+    ``x_ref, v_ref, a_ref``: setpoint per position period, shape ``(n_position_samples, n)``.
+    ``tabM_*`` / ``tabL_*``: load breakpoint tables per axis ``(n, m)``: times and values of a
+    motor-shaft torque (N m) and of a load force (N | N m). ``tau_exc``: extra torque setpoint
+    per speed period ``(n_w, n)``, a single row means none. ``status`` 0 = fine, 1 = diverged.
+    """
+    n = P.R_s.shape[0]
+    T_c = Sv.T_c
+    h = T_c / Sv.n_sub
+    T_w = T_c * Sv.n_speed
+    # states
+    i_d = np.zeros(n)
+    i_q = np.zeros(n)
+    th = theta0.copy()
+    w = np.zeros(n)
+    x = x0.copy()
+    v = np.zeros(n)
+    # controller states
+    I_d = np.zeros(n)
+    I_q = np.zeros(n)
+    I_w = np.zeros(n)
+    w_f = np.zeros(n)
+    th_prev = np.zeros(n)
+    for a in range(n):
+        th_prev[a] = _quantise(th[a], P.q_M[a])
+    w_pos = np.zeros(n)
+    w_r = np.zeros(n)
+    tau_ff = np.zeros(n)
+    tau_ref = np.zeros(n)
+    e_pos = np.zeros(n)
+    xr = np.zeros(n)
+    i_d_ref = np.zeros(n)
+    i_q_ref = np.zeros(n)
+    u_d = np.zeros(n)
+    u_q = np.zeros(n)
+    ud_p = np.zeros(n)
+    uq_p = np.zeros(n)
+    x_meas = np.zeros(n)
+    # per-substep forces
+    F_k = np.zeros(n)
+    F_cp = np.zeros(n)
+    Ff = np.zeros(n)
+    tf = np.zeros(n)
+    tau = np.zeros(n)
+    # energies
+    E_el = np.zeros(n)
+    E_cu = np.zeros(n)
+    E_loss = np.zeros(n)
+    E_ext = np.zeros(n)
+    status = np.zeros(4, dtype=np.int64)
+    n_rec = out.shape[0]
+    rec = 0
+    n_exc = tau_exc.shape[0]
+    for kk in range(Sv.n_steps):
+        t = kk * T_c
+        # ---- position control -------------------------------------------------------
+        if kk % Sv.n_position == 0:
+            j = kk // Sv.n_position
+            for a in range(n):
+                if P.direct[a] > 0.0:
+                    x_meas[a] = _quantise(x[a], P.q_L[a])
+                else:
+                    x_meas[a] = P.r[a] * _quantise(th[a], P.q_M[a])
+            for a in range(n):
+                xr[a] = x_ref[j, a]
+                e_pos[a] = xr[a] - x_meas[P.pos_src[a]]
+                wr = (P.kv[a] * e_pos[a] + P.ff_v[a] * v_ref[j, a]) / P.r[a]
+                w_pos[a] = min(max(wr, -P.w_max[a]), P.w_max[a])
+                tau_ff[a] = P.ff_t[a] * P.J_eq[a] * a_ref[j, a] / P.r[a]
+        # ---- speed control ----------------------------------------------------------
+        if kk % Sv.n_speed == 0:
+            jw = kk // Sv.n_speed
+            for a in range(n):
+                thq = _quantise(th[a], P.q_M[a])
+                w_raw = (thq - th_prev[a]) / T_w if kk > 0 else 0.0
+                th_prev[a] = thq
+                w_f[a] += P.a_lp[a] * (w_raw - w_f[a])
+                dw = P.a_ramp[a] * T_w
+                w_r[a] = min(max(w_pos[a], w_r[a] - dw), w_r[a] + dw)
+                exc = tau_exc[jw, a] if n_exc > 1 else 0.0
+                lim = P.tau_max[a]
+                tau_ref[a], I_w[a] = pi_step(
+                    w_r[a] - w_f[a],
+                    I_w[a] + tau_ff[a] + exc,
+                    P.K_p_w[a],
+                    P.K_i_w[a],
+                    T_w,
+                    -lim,
+                    lim,
+                )
+                I_w[a] -= tau_ff[a] + exc
+                if P.fw[a] > 0.0:
+                    i_d_ref[a] = field_weakening_i_d(
+                        P.p[a] * w_f[a], P.psi_f[a], P.L_d[a], P.u_max[a], P.i_max[a]
+                    )
+                else:
+                    i_d_ref[a] = 0.0
+                iq_lim = math.sqrt(max(P.i_max[a] ** 2 - i_d_ref[a] ** 2, 0.0))
+                k_t = 1.5 * P.p[a] * (P.psi_f[a] + (P.L_d[a] - P.L_q[a]) * i_d_ref[a])
+                i_q_ref[a] = min(max(tau_ref[a] / k_t, -iq_lim), iq_lim)
+        # ---- current control (every period) -----------------------------------------
+        for a in range(n):
+            w_e = P.p[a] * w_f[a]
+            kp_d = P.alpha_c[a] * P.L_d[a]
+            kp_q = P.alpha_c[a] * P.L_q[a]
+            ki = P.alpha_c[a] * P.R_s[a]
+            e_d = i_d_ref[a] - i_d[a]
+            e_q = i_q_ref[a] - i_q[a]
+            vd = kp_d * e_d + I_d[a] - w_e * P.L_q[a] * i_q[a]
+            vq = kp_q * e_q + I_q[a] + w_e * (P.L_d[a] * i_d[a] + P.psi_f[a])
+            mag = math.sqrt(vd * vd + vq * vq)
+            sc = P.u_max[a] / mag if mag > P.u_max[a] else 1.0
+            u_d[a] = vd * sc
+            u_q[a] = vq * sc
+            I_d[a] += T_c * ki * (e_d + (u_d[a] - vd) / kp_d)
+            I_q[a] += T_c * ki * (e_q + (u_q[a] - vq) / kp_q)
+        # ---- plant ------------------------------------------------------------------
+        for s in range(Sv.n_sub):
+            ts = t + s * h
+            for a in range(n):
+                ud = u_d[a]
+                uq = u_q[a]
+                th_e = P.p[a] * th[a]
+                if Sv.pwm > 0:
+                    # triangle carrier in [-1, 1]; min-max zero sequence (SVPWM-equivalent)
+                    ph = (ts * Sv.f_pwm) % 1.0
+                    c = 4.0 * ph - 1.0 if ph < 0.5 else 3.0 - 4.0 * ph
+                    ua, ub, uc = dq_to_abc(ud, uq, 0.0, th_e)
+                    u0 = -0.5 * (max(ua, max(ub, uc)) + min(ua, min(ub, uc)))
+                    half = 0.5 * P.u_dc[a]
+                    sa = half if (ua + u0) / half > c else -half
+                    sb = half if (ub + u0) / half > c else -half
+                    sc_ = half if (uc + u0) / half > c else -half
+                    ud, uq, _ = abc_to_dq(sa, sb, sc_, th_e)
+                ud_p[a] = ud
+                uq_p[a] = uq
+                w_e = P.p[a] * w[a]
+                i_d[a] = (i_d[a] + h / P.L_d[a] * (ud + w_e * P.L_q[a] * i_q[a])) / (
+                    1.0 + h * P.R_s[a] / P.L_d[a]
+                )
+                i_q[a] = (i_q[a] + h / P.L_q[a] * (uq - w_e * (P.L_d[a] * i_d[a] + P.psi_f[a]))) / (
+                    1.0 + h * P.R_s[a] / P.L_q[a]
+                )
+                tau[a] = torque(i_d[a], i_q[a], P.psi_f[a], P.L_d[a], P.L_q[a], P.p[a])
+                E_el[a] += h * 1.5 * (ud * i_d[a] + uq * i_q[a])
+                E_cu[a] += h * 1.5 * P.R_s[a] * (i_d[a] ** 2 + i_q[a] ** 2)
+            # forces from the states at the start of the sub-step
+            for a in range(n):
+                if P.rigid[a] > 0.0:
+                    F_k[a] = 0.0
+                else:
+                    F_k[a], _ = _spring(
+                        P.r[a] * th[a] - x[a], P.r[a] * w[a] - v[a], P.k[a], P.d[a], P.b[a]
+                    )
+            for a in range(n):
+                q = P.partner[a]
+                if q >= 0:
+                    F_cp[a] = P.k_cpl[a] * (x[a] - x[q]) + P.d_cpl[a] * (v[a] - v[q])
+                else:
+                    F_cp[a] = 0.0
+            for a in range(n):
+                tau_L = _table(ts, tabM_t[a], tabM_v[a])
+                F_L = _table(ts, tabL_t[a], tabL_v[a])
+                r = P.r[a]
+                w_old = w[a]
+                v_old = v[a]
+                T_b = P.T_f[a] + P.k_Td[a] * abs(F_k[a])  # eq. 3-50
+                c_M = stribeck_secant(w_old, T_b, T_b, 1.0, 1.0, P.B_M[a], P.w_eps[a])
+                if P.rigid[a] > 0.0:
+                    # one body: load friction and forces reflected to the motor shaft
+                    J = P.J_1[a] + P.m_2[a] * r * r
+                    c_L = stribeck_secant(
+                        r * w_old,
+                        P.F_c[a],
+                        P.F_s[a],
+                        P.v_s[a],
+                        P.delta[a],
+                        P.sigma[a],
+                        P.v_eps[a],
+                    )
+                    drive = tau[a] - tau_L - r * (F_L + F_cp[a])
+                    w[a] = (w_old + h / J * drive) / (1.0 + h * (c_M + c_L * r * r) / J)
+                    v[a] = r * w[a]
+                else:
+                    J = P.J_1[a]
+                    w[a] = (w_old + h / J * (tau[a] - tau_L - r * F_k[a])) / (1.0 + h * c_M / J)
+                    m = P.m_2[a]
+                    c_L = stribeck_secant(
+                        v_old, P.F_c[a], P.F_s[a], P.v_s[a], P.delta[a], P.sigma[a], P.v_eps[a]
+                    )
+                    v[a] = (v_old + h / m * (F_k[a] - F_L - F_cp[a])) / (1.0 + h * c_L / m)
+                tf[a] = c_M * w[a]
+                Ff[a] = c_L * v[a]
+                # energy bookkeeping with the mid-step speeds the semi-implicit step implies
+                w_m = 0.5 * (w[a] + w_old)
+                v_m = 0.5 * (v[a] + v_old)
+                E_loss[a] += h * (tf[a] * w_m + Ff[a] * v_m)
+                if P.rigid[a] <= 0.0 and F_k[a] != 0.0:
+                    E_loss[a] += h * P.d[a] * (r * w_old - v_old) * (r * w_m - v_m)
+                E_ext[a] += h * (tau_L * w_m + F_L * v_m)
+                q = P.partner[a]
+                if q >= 0:
+                    # half the coupling damper loss on each side
+                    E_loss[a] += h * 0.5 * P.d_cpl[a] * (v_old - v[q]) ** 2
+                th[a] += h * w[a]
+                if P.rigid[a] > 0.0:
+                    x[a] = r * th[a]
+                else:
+                    x[a] += h * v[a]
+        # ---- divergence guard ---------------------------------------------------------
+        for a in range(n):
+            code = 0
+            i_lim = 20.0 * P.i_max[a]
+            if not abs(i_d[a]) < i_lim:
+                code = 1
+            elif not abs(i_q[a]) < i_lim:
+                code = 2
+            elif not abs(w[a]) < 5.0 * P.w_max[a]:
+                code = 3
+            elif not abs(v[a]) < 5.0 * P.w_max[a] * P.r[a]:
+                code = 4
+            elif not abs(P.r[a] * th[a] - x[a]) < 0.1:
+                code = 5
+            if code > 0:
+                status[0] = 1
+                status[1] = kk
+                status[2] = a
+                status[3] = code
+                return status
+        # ---- record (state at the end of period kk, i.e. at t + T_c) ---------------------
+        if (kk + 1) % Sv.n_dec == 0 and rec < n_rec:
+            for a in range(n):
+                o = out[rec, a]
+                o[0] = xr[a]
+                o[1] = x[a]
+                o[2] = P.r[a] * th[a]
+                o[3] = e_pos[a]
+                o[4] = w[a]
+                o[5] = v[a]
+                o[6] = i_d[a]
+                o[7] = i_q[a]
+                o[8] = ud_p[a]
+                o[9] = uq_p[a]
+                o[10] = tau[a]
+                o[11] = tau_ref[a]
+                o[12] = w_r[a]
+                o[13] = w_f[a]
+                o[14] = Ff[a]
+                o[15] = tf[a]
+                o[16] = F_k[a]
+                o[17] = F_cp[a]
+                o[18] = E_el[a]
+                o[19] = E_cu[a]
+                o[20] = E_loss[a]
+                o[21] = E_ext[a]
+                de = P.r[a] * th[a] - x[a]
+                if P.rigid[a] > 0.0:
+                    e_spring = 0.0
+                else:
+                    _, dde = _spring(de, 0.0, P.k[a], 0.0, P.b[a])
+                    e_spring = 0.5 * P.k[a] * dde * dde
+                e_c = 0.0
+                q = P.partner[a]
+                if q >= 0:
+                    # half the coupling spring energy on each side
+                    e_c = 0.25 * P.k_cpl[a] * (x[a] - x[q]) ** 2
+                o[22] = (
+                    0.5 * P.J_1[a] * w[a] ** 2
+                    + 0.5 * P.m_2[a] * v[a] ** 2
+                    + e_spring
+                    + e_c
+                    + 0.75 * (P.L_d[a] * i_d[a] ** 2 + P.L_q[a] * i_q[a] ** 2)
+                )
+            rec += 1
+    return status

@@ -1,0 +1,141 @@
+"""Drive trains: belt + driven-nut ballscrew (linear) and harmonic drive (rotary).
+
+Every axis is reduced to one two-mass model in load coordinates (eq. 3-65/3-66): a motor-side
+inertia ``J_1`` (motor, pulleys, rotating nut) turning ``theta_M``, a transmission ``r`` (load
+units per motor radian: m/rad or rad/rad), and the load ``m_2`` at ``x_L`` joined by a spring
+``k`` and damper ``d`` acting on the deflection ``r theta_M - x_L`` (optionally with a backlash
+dead band ``b`` centred on the output).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ._fields import non_negative, param, positive, require
+
+
+def screw_axial_stiffness(d_core: float, L_S: float, E: float = 210e9) -> float:
+    """Axial stiffness of a screw clamped at both ends, weakest (mid-span) point, in N/m.
+
+    ``k_S = 4 E A / L_S`` with ``A = pi d_core^2 / 4`` (fixed-fixed, nut at mid-span).
+    """
+    return 4.0 * E * math.pi * d_core**2 / 4.0 / L_S
+
+
+@dataclass(frozen=True)
+class LinearTrainParams:
+    """Toothed belt (ratio ``i_belt``) driving the nut of a fixed ballscrew, and the carriage."""
+
+    i_belt: float = param("-", "belt ratio w_M / w_nut")
+    EA_belt: float = param("N", "belt stiffness factor EA (eq. 3-38)")
+    l_belt: float = param("m", "free belt span length on the tight side (eq. 3-38)")
+    d_w1: float = param("m", "motor pulley pitch diameter (eq. 3-48)")
+    lead: float = param("m", "ballscrew lead h_S")
+    k_S: float = param("N/m", "screw axial stiffness at the weakest point (eq. 3-57)")
+    k_Mn: float = param("N/m", "nut axial stiffness (eq. 3-58)")
+    J_nut: float = param("kg m^2", "rotating nut + driven pulley inertia at the nut")
+    m_L: float = param("kg", "carriage + nut + load mass moved by this drive")
+    D: float = param("-", "relative damping of the dominant flexibility (eq. 3-66)")
+    backlash: float = param("m", "total axial play (dead band), 0 for a preloaded nut")
+
+    def __post_init__(self) -> None:
+        positive(self, "i_belt", "EA_belt", "l_belt", "d_w1", "lead", "k_S", "k_Mn", "m_L")
+        non_negative(self, "J_nut", "D", "backlash")
+
+    @property
+    def c_DT(self) -> float:
+        """Belt torsional stiffness at the motor shaft, c_DT = d_w1^2 / 2 EA / l_R, N m/rad
+        (eq. 3-38, 3-48)."""
+        return self.d_w1**2 / 2.0 * self.EA_belt / self.l_belt
+
+    @property
+    def k_12(self) -> float:
+        """Belt stiffness as a translational spring, (2 pi / h_S)^2 i^2 c_DT, N/m
+        (eq. 3-55/3-56; the belt spring seen from the nut is i^2 c_DT)."""
+        return (2.0 * math.pi / self.lead) ** 2 * self.i_belt**2 * self.c_DT
+
+
+@dataclass(frozen=True)
+class RotaryTrainParams:
+    """Harmonic Drive actuator output (ratio ``i_g``) carrying a rotary table or head."""
+
+    i_g: float = param("-", "gear ratio w_M / w_out")
+    k_g: float = param("N m/rad", "torsional stiffness at the output")
+    J_L: float = param("kg m^2", "load inertia at the output")
+    D: float = param("-", "relative damping of the gear flexibility (eq. 3-66)")
+    backlash: float = param("rad", "angular play at the output, 0 for a harmonic drive")
+
+    def __post_init__(self) -> None:
+        positive(self, "i_g", "k_g", "J_L")
+        non_negative(self, "D", "backlash")
+
+
+@dataclass(frozen=True)
+class TwoMass:
+    """Reduced two-mass model in load coordinates (what the kernel integrates).
+
+    Attributes: ``J_1`` motor-side inertia (kg m^2), ``r`` load units per motor rad,
+    ``m_2`` load mass (kg) or inertia (kg m^2), ``k`` stiffness (N/m or N m/rad),
+    ``d`` damping (N s/m or N m s/rad), ``b`` backlash (m or rad).
+    """
+
+    J_1: float
+    r: float
+    m_2: float
+    k: float
+    d: float
+    b: float
+
+    @property
+    def m_1(self) -> float:
+        """Motor-side inertia seen at the load, J_1 / r^2 (eq. 3-51/3-52)."""
+        return self.J_1 / self.r**2
+
+
+def reduce_linear(train: LinearTrainParams, J_M: float) -> TwoMass:
+    """Belt + ballscrew to the two-mass model (eq. 3-51..3-58, 3-65, 3-66).
+
+    All rotating inertia (motor, pulleys, nut) sits left of the screw spring, the weakest
+    link, so it forms ``m_1``; belt, screw and nut springs act in series (eq. 3-65).
+    """
+    r = train.lead / (2.0 * math.pi * train.i_belt)
+    J_1 = J_M + train.J_nut / train.i_belt**2
+    k = 1.0 / (1.0 / train.k_12 + 1.0 / train.k_S + 1.0 / train.k_Mn)
+    d = 2.0 * train.D * math.sqrt(train.m_L * k)
+    return TwoMass(J_1=J_1, r=r, m_2=train.m_L, k=k, d=d, b=train.backlash)
+
+
+def reduce_rotary(train: RotaryTrainParams, J_M: float) -> TwoMass:
+    """Harmonic drive to the two-mass model: r = 1 / i_g, d = 2 D sqrt(J_L k) (eq. 3-66)."""
+    k = train.k_g
+    d = 2.0 * train.D * math.sqrt(train.J_L * k)
+    return TwoMass(J_1=J_M, r=1.0 / train.i_g, m_2=train.J_L, k=k, d=d, b=train.backlash)
+
+
+@dataclass(frozen=True)
+class FourMass:
+    """Four point masses of the driven ballscrew (eq. 3-59..3-62) and their springs."""
+
+    m: tuple[float, float, float, float]
+    k_12: float
+    k_23: float
+    k_34: float
+
+
+def four_mass(train: LinearTrainParams, J_M: float, J_S: float, m_nut: float = 0.0) -> FourMass:
+    """Zirn's four-mass model of the feed drive (eq. 3-51..3-62).
+
+    ``J_M`` motor + motor pulley inertia (kg m^2), ``J_S`` rotating nut/screw-part inertia
+    (kg m^2), ``m_nut`` nut mass carried with the slide (kg). The belt plays the coupling
+    ``k_K`` (eq. 3-56); the four masses lump to the two of :func:`reduce_linear` (eq. 3-65).
+    """
+    require(J_S >= 0.0, train, "J_nut", "used with J_S >= 0")
+    g2 = (2.0 * math.pi / train.lead) ** 2
+    J_Mp = J_M * train.i_belt**2  # eq. 3-52: motor inertia seen at the nut, u = w_M / w_nut
+    J_K = train.J_nut
+    m1 = g2 * (J_Mp + J_K / 2.0)  # eq. 3-59
+    m2 = g2 * (J_S / 2.0 + J_K / 2.0)  # eq. 3-60
+    m3 = g2 * J_S / 2.0  # eq. 3-61
+    m4 = m_nut + train.m_L  # eq. 3-62
+    return FourMass(m=(m1, m2, m3, m4), k_12=train.k_12, k_23=train.k_S, k_34=train.k_Mn)

@@ -1,0 +1,85 @@
+"""Permanent-magnet synchronous motor in the rotor dq frame, and its inverter.
+
+Voltage equations (eq. 3-24..3-34), amplitude-invariant dq quantities (peak values)::
+
+    L_d di_d/dt = u_d - R_s i_d + w_e L_q i_q
+    L_q di_q/dt = u_q - R_s i_q - w_e (L_d i_d + psi_f)
+    tau_M = 1.5 p (psi_f i_q + (L_d - L_q) i_d i_q)        (torque incl. reluctance term)
+    w_e = p w_M,  theta_e = p theta_M
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from numba import njit
+
+from ._fields import param, positive, require
+
+
+def psi_f_from_k_T(k_T_rms: float, p: int) -> float:
+    """Magnet flux linkage from a datasheet torque constant given per ampere rms.
+
+    With amplitude-invariant dq currents, ``tau = 1.5 p psi_f i_q`` and ``i_q = sqrt(2) I_rms``,
+    so ``psi_f = k_T / (1.5 sqrt(2) p)`` in Wb (k_T in N m / A_rms).
+    """
+    return k_T_rms / (1.5 * math.sqrt(2.0) * p)
+
+
+@dataclass(frozen=True)
+class PMSMParams:
+    """What the motor is (rotor dq model)."""
+
+    R_s: float = param("ohm", "stator resistance per phase")
+    L_d: float = param("H", "d-axis inductance")
+    L_q: float = param("H", "q-axis inductance")
+    psi_f: float = param("Wb", "magnet flux linkage (peak, amplitude-invariant dq)")
+    p: int = param("-", "pole pairs")
+    J_M: float = param("kg m^2", "rotor inertia")
+    i_max: float = param("A", "peak phase current limit (min of motor and drive module)")
+    w_max: float = param("rad/s", "maximum mechanical speed")
+
+    def __post_init__(self) -> None:
+        positive(self, "R_s", "L_d", "L_q", "psi_f", "J_M", "i_max", "w_max")
+        require(isinstance(self.p, int) and self.p >= 1, self, "p", "an integer >= 1")
+
+    @property
+    def k_T(self) -> float:
+        """Torque constant at i_d = 0 in N m per peak ampere (eq. 3-16/3-17)."""
+        return 1.5 * self.p * self.psi_f
+
+
+@dataclass(frozen=True)
+class InverterParams:
+    """What the converter is: DC link of the SINAMICS S120 line module."""
+
+    u_dc: float = param("V", "DC-link voltage")
+
+    def __post_init__(self) -> None:
+        positive(self, "u_dc")
+
+    @property
+    def u_max(self) -> float:
+        """Largest dq voltage magnitude in the linear modulation range, u_dc / sqrt(3), in V."""
+        return self.u_dc / math.sqrt(3.0)
+
+
+@njit(cache=True)
+def torque(i_d: float, i_q: float, psi_f: float, L_d: float, L_q: float, p: float) -> float:
+    """Electromagnetic torque in N m: ``1.5 p (psi_f i_q + (L_d - L_q) i_d i_q)`` (eq. 3-9)."""
+    return 1.5 * p * (psi_f * i_q + (L_d - L_q) * i_d * i_q)
+
+
+@njit(cache=True)
+def field_weakening_i_d(w_e: float, psi_f: float, L_d: float, u_max: float, i_max: float) -> float:
+    """d-current reference above base speed (eq. 3-18..3-20), in A.
+
+    Keeps the no-load voltage ``w_e (psi_f + L_d i_d)`` at 90 % of ``u_max`` so the current
+    controller keeps voltage headroom; zero below base speed, never beyond ``-0.9 i_max``.
+    """
+    aw = abs(w_e)
+    if aw * psi_f <= 0.9 * u_max:
+        return 0.0
+    i_d = (0.9 * u_max / aw - psi_f) / L_d
+    return max(i_d, -0.9 * i_max)

@@ -1,0 +1,481 @@
+"""Run the drive model: validate, pack, call the jitted kernel, wrap the result.
+
+:func:`simulate` is the general entry (any axes, any profile, sampled setpoints, loads,
+gantry coupling); :func:`run_scenario` is the named-scenario entry the CLI and the API use;
+:func:`parameter_names` / :func:`with_overrides` expose every parameter by a flat name.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from . import _kernel
+from .control import SolverConfig
+from .machines import GANTRY_AXES, GEISS_AXES, GEISS_GANTRY, RPM, Axis, GantryParams
+from .profiles import LoadTable, Profile, Ramp, Sine, Step, Trapezoid, Triangle
+from .results import SimulationError, SimulationResult
+
+MAX_DURATION_S = 120.0
+"""Longest simulated window accepted, s (keeps a request bounded)."""
+
+# ---- flat parameter names -----------------------------------------------------------------
+
+
+def _leaves(obj: Any, path: tuple[str, ...] = ()) -> dict[str, tuple[tuple[str, ...], Any, dict]]:
+    out: dict[str, tuple[tuple[str, ...], Any, dict]] = {}
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if dataclasses.is_dataclass(value) and not isinstance(value, type):
+            out.update(_leaves(value, (*path, f.name)))
+        elif "unit" in f.metadata:
+            out[f.name] = ((*path, f.name), value, dict(f.metadata))
+    return out
+
+
+def _axis_leaves(axis: Axis) -> dict[str, tuple[tuple[str, ...], Any, dict]]:
+    leaves = _leaves(axis.params, ("params",))
+    leaves.update(_leaves(axis.config, ("config",)))
+    return leaves
+
+
+def parameter_names(axis: str) -> dict[str, tuple[float, str, str]]:
+    """Every overridable parameter of an axis: ``name -> (value, unit, description)``.
+
+    ``axis`` in ``{X, Y1, Y2, Y, Z, B, C}``; ``Y`` (the coupled gantry) adds the beam
+    parameters and accepts ``Y1.<name>`` / ``Y2.<name>`` to change one side only.
+    """
+    names = _axes_for(axis)
+    out = {n: (float(v), m["unit"], m["doc"]) for n, (_, v, m) in _axis_leaves(names[0]).items()}
+    if axis == "Y":
+        for f in dataclasses.fields(GantryParams):
+            out[f.name] = (
+                float(getattr(GEISS_GANTRY, f.name)),
+                f.metadata["unit"],
+                f.metadata["doc"],
+            )
+    return out
+
+
+def _set(obj: Any, path: tuple[str, ...], value: Any) -> Any:
+    if len(path) == 1:
+        return dataclasses.replace(obj, **{path[0]: value})
+    child = getattr(obj, path[0])
+    return dataclasses.replace(obj, **{path[0]: _set(child, path[1:], value)})
+
+
+def _coerce(name: str, old: Any, value: float) -> Any:
+    if isinstance(old, bool):
+        if value not in (0, 1):
+            raise ValueError(f"parameter {name} = {value!r}: must be 0 or 1")
+        return bool(value)
+    if isinstance(old, int):
+        if float(value) != int(value):
+            raise ValueError(f"parameter {name} = {value!r}: must be an integer")
+        return int(value)
+    return float(value)
+
+
+def with_overrides(axis: Axis, overrides: Mapping[str, float]) -> Axis:
+    """A copy of ``axis`` with parameters changed by flat name (validated again)."""
+    leaves = _axis_leaves(axis)
+    for name, value in overrides.items():
+        if name not in leaves:
+            raise ValueError(
+                f"unknown parameter {name!r} for axis {axis.name}; valid names: "
+                + ", ".join(sorted(leaves))
+            )
+        path, old, _ = leaves[name]
+        axis = _set(axis, path, _coerce(name, old, value))
+    return axis
+
+
+# ---- packing --------------------------------------------------------------------------------
+
+
+def _pack_axes(
+    axes: Sequence[Axis],
+    solver: SolverConfig,
+    gantry: GantryParams | None,
+    gantry_pair: tuple[str, str],
+    rigid: bool,
+) -> _kernel.AxisArrays:
+    names = [a.name for a in axes]
+    n = len(axes)
+    cols: dict[str, list[float]] = {f: [] for f in _kernel.AxisArrays._fields}
+    for ax in axes:
+        P = ax.params
+        m = P.motor
+        tm = P.two_mass()
+        fr = P.friction
+        F_0 = P.guideway.F_0 if P.guideway is not None else 0.0
+        c_gw = P.guideway.c_gw if P.guideway is not None else 0.0
+        sc = ax.config.speed
+        T_w = solver.T_w
+        row = {
+            "R_s": m.R_s,
+            "L_d": m.L_d,
+            "L_q": m.L_q,
+            "psi_f": m.psi_f,
+            "p": float(m.p),
+            "i_max": m.i_max,
+            "w_max": m.w_max,
+            "u_max": P.inverter.u_max,
+            "u_dc": P.inverter.u_dc,
+            "J_1": tm.J_1,
+            "r": tm.r,
+            "m_2": tm.m_2,
+            "k": tm.k,
+            "d": tm.d,
+            "b": tm.b,
+            "rigid": float(rigid),
+            # guideway (eq. 3-72/3-73) adds to the nut's Coulomb/static and viscous terms
+            "F_c": fr.F_c + F_0,
+            "F_s": fr.F_s + F_0,
+            "v_s": fr.v_s,
+            "delta": fr.delta,
+            "sigma": fr.sigma + c_gw,
+            "v_eps": fr.v_eps,
+            "T_f": P.bearing.T_f,
+            "k_Td": P.bearing.k_Td,
+            "B_M": P.bearing.B_M,
+            "w_eps": P.bearing.w_eps,
+            "q_M": P.encoder.q_M,
+            "q_L": P.encoder.q_L,
+            "direct": float(P.encoder.direct),
+            "pos_src": 0.0,
+            "partner": -1.0,
+            "k_cpl": 0.0,
+            "d_cpl": 0.0,
+            "alpha_c": ax.config.current.alpha_c,
+            "fw": float(ax.config.current.field_weakening),
+            "K_p_w": sc.K_p_w,
+            "K_i_w": sc.K_i_w,
+            "tau_max": sc.tau_max,
+            "a_ramp": sc.ramp_rpm_s * RPM,
+            "a_lp": 1.0 - math.exp(-2.0 * math.pi * sc.f_lp * T_w) if sc.f_lp > 0 else 1.0,
+            "kv": ax.config.position.kv,
+            "ff_v": float(ax.config.position.speed_feedforward),
+            "ff_t": float(ax.config.position.torque_feedforward),
+            "J_eq": tm.J_1 + tm.m_2 * tm.r**2,
+        }
+        for key, val in row.items():
+            cols[key].append(val)
+    cols["pos_src"] = list(range(n))
+    if gantry is not None:
+        mi, si = names.index(gantry_pair[0]), names.index(gantry_pair[1])
+        m_half = 0.5 * (axes[mi].params.two_mass().m_2 + axes[si].params.two_mass().m_2)
+        d_c = 2.0 * gantry.D_beam * math.sqrt(0.5 * m_half * gantry.k_beam)
+        for i, j in ((mi, si), (si, mi)):
+            cols["partner"][i] = j
+            cols["k_cpl"][i] = gantry.k_beam
+            cols["d_cpl"][i] = d_c
+        cols["pos_src"][si] = mi  # master scale closes both position loops
+    arrays = {}
+    for key, vals in cols.items():
+        dtype = np.int64 if key in ("pos_src", "partner") else np.float64
+        arrays[key] = np.asarray(vals, dtype=dtype)
+    return _kernel.AxisArrays(**arrays)
+
+
+def _pack_loads(
+    axes: Sequence[Axis], loads: Mapping[str, Sequence[LoadTable]] | Sequence[LoadTable] | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    n = len(axes)
+    per_axis: list[dict[str, LoadTable]] = [{} for _ in range(n)]
+    for i, ax in enumerate(axes):
+        tables: Sequence[LoadTable]
+        if loads is None:
+            tables = ()
+        elif isinstance(loads, Mapping):
+            tables = loads.get(ax.name, ())
+        else:
+            tables = loads
+        for tab in tables:
+            if tab.at in per_axis[i]:
+                raise ValueError(f"axis {ax.name}: more than one LoadTable at {tab.at!r}")
+            per_axis[i][tab.at] = tab
+    if isinstance(loads, Mapping):
+        unknown = set(loads) - {a.name for a in axes}
+        if unknown:
+            raise ValueError(f"loads given for axes not simulated: {sorted(unknown)}")
+    out = []
+    for at in ("motor", "load"):
+        tabs = [p.get(at, LoadTable((0.0,), (0.0,), at)) for p in per_axis]
+        m = max(len(t.t) for t in tabs)
+        tt = np.zeros((n, m))
+        vv = np.zeros((n, m))
+        for i, tab in enumerate(tabs):
+            k = len(tab.t)
+            tt[i, :k], vv[i, :k] = tab.t, tab.value
+            tt[i, k:], vv[i, k:] = tab.t[-1], tab.value[-1]
+        out += [tt, vv]
+    return out[0], out[1], out[2], out[3]
+
+
+def simulate(
+    axes: Axis | Sequence[Axis],
+    setpoint: Profile | Sequence[Profile] | Mapping[str, Profile],
+    duration_s: float,
+    *,
+    x_start: float | Sequence[float] | None = None,
+    loads: Mapping[str, Sequence[LoadTable]] | Sequence[LoadTable] | None = None,
+    gantry: GantryParams | None = None,
+    gantry_pair: tuple[str, str] = GANTRY_AXES,
+    solver: SolverConfig | None = None,
+    excitation: np.ndarray | None = None,
+    rigid: bool = False,
+    py_func: bool = False,
+) -> SimulationResult:
+    """Simulate one or more axes (SI in and out).
+
+    Parameters
+    ----------
+    axes : Axis or sequence of Axis
+        E.g. ``GEISS_AXES["X"]`` or ``[GEISS_AXES["Y1"], GEISS_AXES["Y2"]]``.
+    setpoint : profile, one per axis, or mapping axis name -> profile
+        Any :mod:`sim_core.profiles` profile; a single profile drives every axis. A
+        :class:`~sim_core.profiles.Sampled` profile replays a recorded set position.
+    duration_s : float
+        Simulated time in s (at most ``MAX_DURATION_S``).
+    x_start : float or sequence, optional
+        Start position(s) of the load, m | rad, at rest with relaxed springs; default the
+        profile's ``x0`` (first sample for a sampled setpoint).
+    loads : sequence of LoadTable or mapping axis name -> sequence, optional
+        External loads; at most one table per axis at the motor and one at the load.
+    gantry : GantryParams, optional
+        Couple the two axes named in ``gantry_pair`` (master, slave) through the beam; the
+        master's measured position closes both position loops.
+    solver : SolverConfig, optional
+        Rates, sub-steps, PWM, recording period.
+    excitation : ndarray, optional
+        Extra torque setpoint (N m) per speed-control period, shape ``(n_w,)`` or
+        ``(n_w, n_axes)``, added at the speed-controller output (frequency sweeps).
+    rigid : bool
+        Treat every drive train as rigid (one mass; for the simplified-loop checks).
+    py_func : bool
+        Run the plain-Python version of the kernel (slow; for equivalence tests).
+
+    Raises
+    ------
+    ValueError
+        Bad input, naming the field.
+    SimulationError
+        A state diverged; the message names the axis, the state and the time.
+    """
+    solver = solver or SolverConfig()
+    axes_t: tuple[Axis, ...] = (axes,) if isinstance(axes, Axis) else tuple(axes)
+    if not axes_t:
+        raise ValueError("axes: at least one axis is required")
+    names = [a.name for a in axes_t]
+    if len(set(names)) != len(names):
+        raise ValueError(f"axes: names must be unique, got {names}")
+    n = len(axes_t)
+    if not (isinstance(duration_s, int | float) and 0.0 < duration_s <= MAX_DURATION_S):
+        raise ValueError(f"duration_s = {duration_s!r}: must be in (0, {MAX_DURATION_S}] s")
+    if isinstance(setpoint, Mapping):
+        missing = [nm for nm in names if nm not in setpoint]
+        if missing:
+            raise ValueError(f"setpoint: no profile for axes {missing}")
+        profiles = [setpoint[nm] for nm in names]
+    elif isinstance(setpoint, Sequence):
+        profiles = list(setpoint)
+        if len(profiles) != n:
+            raise ValueError(f"setpoint: {len(profiles)} profiles for {n} axes")
+    else:
+        profiles = [setpoint] * n
+    if gantry is not None and not all(g in names for g in gantry_pair):
+        raise ValueError(f"gantry: axes {gantry_pair} must both be simulated, got {names}")
+
+    n_steps = round(duration_s / solver.T_c)
+    n_pos = n_steps // solver.n_position + 2
+    t_pos = np.arange(n_pos) * solver.T_x
+    x_ref = np.empty((n_pos, n))
+    v_ref = np.empty((n_pos, n))
+    a_ref = np.empty((n_pos, n))
+    for i, prof in enumerate(profiles):
+        x_ref[:, i], v_ref[:, i], a_ref[:, i] = prof.sample(t_pos)
+    if x_start is None:
+        x0 = x_ref[0].copy()
+        for i, prof in enumerate(profiles):
+            x0[i] = getattr(prof, "x0", x_ref[0, i])
+    else:
+        x0 = np.broadcast_to(np.asarray(x_start, dtype=float), (n,)).copy()
+    for i, ax in enumerate(axes_t):
+        lo, hi = ax.x_min, ax.x_max
+        span = (hi - lo) * 1e-9
+        if not (lo - span <= x0[i] <= hi + span):
+            raise ValueError(
+                f"x_start of axis {ax.name} = {x0[i]:g} {ax.unit}: outside [{lo:g}, {hi:g}]"
+            )
+        xr_min, xr_max = float(x_ref[:, i].min()), float(x_ref[:, i].max())
+        if xr_min < lo - span or xr_max > hi + span:
+            raise ValueError(
+                f"setpoint of axis {ax.name} spans [{xr_min:g}, {xr_max:g}] {ax.unit}: "
+                f"outside the travel [{lo:g}, {hi:g}]"
+            )
+    P = _pack_axes(axes_t, solver, gantry, gantry_pair, rigid)
+    theta0 = x0 / P.r
+    tabs = _pack_loads(axes_t, loads)
+    n_w = n_steps // solver.n_speed + 2
+    if excitation is None:
+        exc = np.zeros((1, n))
+    else:
+        exc_in = np.asarray(excitation, dtype=float)
+        exc_in = exc_in[:, None] if exc_in.ndim == 1 else exc_in
+        if exc_in.shape[1] not in (1, n) or exc_in.shape[0] < 2:
+            raise ValueError(f"excitation: shape {exc_in.shape}, expected (n_w,) or (n_w, {n})")
+        exc = np.zeros((n_w, n))
+        k = min(n_w, exc_in.shape[0])
+        exc[:k] = exc_in[:k]
+    n_dec = round(solver.T_rec / solver.T_c)
+    n_rec = n_steps // n_dec
+    out = np.zeros((n_rec, n, _kernel.N_SIG))
+    S = _kernel.SolverArrays(
+        T_c=float(solver.T_c),
+        n_speed=int(solver.n_speed),
+        n_position=int(solver.n_position),
+        n_sub=int(solver.n_sub_pwm if solver.pwm else solver.n_sub),
+        n_steps=int(n_steps),
+        n_dec=int(n_dec),
+        pwm=int(solver.pwm),
+        f_pwm=float(solver.f_pwm),
+    )
+    fn = _kernel.run.py_func if py_func else _kernel.run
+    status = fn(P, S, x_ref, v_ref, a_ref, *tabs, exc, theta0, x0, out)
+    if status[0] != 0:
+        t_fail = (int(status[1]) + 1) * solver.T_c
+        state = _kernel.DIVERGED_STATES[int(status[3])]
+        raise SimulationError(
+            f"axis {names[int(status[2])]}: state {state} diverged at t = {t_fail:.6f} s "
+            "(unstable gains or parameters?)"
+        )
+    t = (np.arange(n_rec) + 1) * solver.T_rec
+    return SimulationResult(
+        t=t,
+        data=out,
+        axes=tuple(names),
+        kinds=tuple(a.kind for a in axes_t),
+        gantry=tuple(gantry_pair) if gantry is not None else None,  # type: ignore[arg-type]
+    )
+
+
+# ---- named scenarios --------------------------------------------------------------------
+
+PROFILES = ("step", "ramp", "trapezoid", "sine", "triangle")
+AXIS_CHOICES = ("X", "Y1", "Y2", "Y", "Z", "B", "C")
+
+
+def _axes_for(axis: str) -> list[Axis]:
+    if axis == "Y":
+        return [GEISS_AXES[g] for g in GANTRY_AXES]
+    if axis not in GEISS_AXES:
+        raise ValueError(f"unknown axis {axis!r}; axes are {', '.join(AXIS_CHOICES)}")
+    return [GEISS_AXES[axis]]
+
+
+def _scenario_profile(
+    kind: str, profile: str, x0: float, target: float | None, v: float, a_max: float
+) -> Profile:
+    lin = kind == "linear"
+    t0 = 0.01
+    defaults = {  # end/peak position relative to the start, m | rad
+        "step": 0.01 if lin else math.radians(5.0),
+        "ramp": 0.1 if lin else math.radians(45.0),
+        "trapezoid": 0.5 if lin else math.radians(90.0),
+        "sine": 0.01 if lin else math.radians(10.0),
+        "triangle": 0.05 if lin else math.radians(30.0),
+    }
+    x1 = x0 + defaults[profile] if target is None else target
+    if x1 == x0:
+        raise ValueError(f"target = {target!r}: must differ from the start position {x0:g}")
+    if profile == "step":
+        return Step(x1, x0, t0)
+    if profile == "ramp":
+        return Ramp(x1, v, x0, t0)
+    if profile == "trapezoid":
+        return Trapezoid(x1, v, a_max, x0, t0)
+    if profile == "sine":
+        # one period from x0 up to the target and back: x0 + A (1 - cos) / 2, peak speed v
+        half = 0.5 * (x1 - x0)
+        f = min(v / (2.0 * math.pi * abs(half)), 5.0)
+        return Sine(half, f, x0 + half, t0, -0.5 * math.pi)
+    return Triangle(x1 - x0, v, x0, 1, t0)
+
+
+def run_scenario(
+    axis: str,
+    profile: str,
+    *,
+    target: float | None = None,
+    feed_mm_min: float | None = None,
+    duration_s: float | None = None,
+    overrides: Mapping[str, float] | None = None,
+) -> SimulationResult:
+    """One named scenario on a GEISS axis, starting at rest at the bottom of its travel.
+
+    Parameters
+    ----------
+    axis : {"X", "Y1", "Y2", "Y", "Z", "B", "C"}
+        ``Y`` is the coupled gantry (Y1 master + Y2 slave on one setpoint).
+    profile : {"step", "ramp", "trapezoid", "sine", "triangle"}
+    target : float, optional
+        End position (step, ramp, trapezoid) or peak (sine, triangle) in m | rad; default a
+        short move from the start. Linear axes start at ``x_min``, rotary axes at 0.
+    feed_mm_min : float, optional
+        Feed in mm/min (rotary axes: deg/min); default 10000 mm/min, 3600 deg/min.
+    duration_s : float, optional
+        Default: the move plus 0.5 s settling.
+    overrides : mapping, optional
+        Parameters by flat name (see :func:`parameter_names`), e.g. ``{"kv": 40,
+        "speed_feedforward": 1}``; for ``Y`` also ``Y2.<name>`` for one side.
+    """
+    if profile not in PROFILES:
+        raise ValueError(f"unknown profile {profile!r}; profiles are {', '.join(PROFILES)}")
+    axes = _axes_for(axis)
+    overrides = dict(overrides or {})
+    gantry = GEISS_GANTRY if axis == "Y" else None
+    if gantry is not None:
+        g_over = {k: overrides.pop(k) for k in list(overrides) if k in ("k_beam", "D_beam")}
+        if g_over:
+            gantry = dataclasses.replace(gantry, **{k: float(v) for k, v in g_over.items()})
+        side = {g: {} for g in GANTRY_AXES}  # type: dict[str, dict[str, float]]
+        for k in list(overrides):
+            head, _, rest = k.partition(".")
+            if rest and head in side:
+                side[head][rest] = overrides.pop(k)
+        axes = [with_overrides(with_overrides(a, overrides), side[a.name]) for a in axes]
+    else:
+        axes = [with_overrides(a, overrides) for a in axes]
+    kind = axes[0].kind
+    if feed_mm_min is None:
+        feed_mm_min = 10000.0 if kind == "linear" else 3600.0
+    if not (isinstance(feed_mm_min, int | float) and feed_mm_min > 0):
+        raise ValueError(f"feed_mm_min = {feed_mm_min!r}: must be > 0")
+    v = feed_mm_min / 60e3 if kind == "linear" else math.radians(feed_mm_min / 60.0)
+    a_max = 2.0 if kind == "linear" else 20.0  # m/s^2 | rad/s^2, chosen
+    x0 = axes[0].x_min if kind == "linear" else 0.0
+    prof = _scenario_profile(kind, profile, x0, target, v, a_max)
+    if duration_s is None:
+        duration_s = min(prof.t_end + 0.5, MAX_DURATION_S)
+    return simulate(axes, prof, duration_s, gantry=gantry)
+
+
+def warm_up() -> None:
+    """Compile (or load from cache) the kernel and every path through it: call once at start."""
+    ax = GEISS_AXES["Y1"]
+    simulate(ax, Step(0.001), 0.002)
+    simulate(ax, Step(0.001), 0.002, rigid=True, py_func=False)
+    simulate(
+        [GEISS_AXES["Y1"], GEISS_AXES["Y2"]],
+        Step(0.001),
+        0.002,
+        gantry=GEISS_GANTRY,
+        loads=[LoadTable((0.0, 0.001), (0.0, 1.0), "motor")],
+        excitation=np.zeros(20),
+        solver=SolverConfig(pwm=True),
+    )
