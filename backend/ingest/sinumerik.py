@@ -265,7 +265,7 @@ class _Signal:
 
     def __init__(self, attrs: dict[str, str]) -> None:
         self.attrs = attrs
-        self.recs = array.array("q")
+        self.recs = array.array("i")
         self.vals = array.array("d")
 
 
@@ -526,10 +526,13 @@ def _build_signals(
             422,
         )
     t_end = float(rec_t[-1]) if header.stop_inc is None else max(header.stop_inc, rec_t[-1])
-    return [
-        _build_signal(frame_no, sig, rec_t, t_end, rotary, axis_names)
-        for sig in frame.signals.values()
-    ]
+    # Pop each accumulator as its signal is built, so raw writes and finished arrays
+    # are not all held at once.
+    out = []
+    pending = frame.signals
+    for sid in list(pending):
+        out.append(_build_signal(frame_no, pending.pop(sid), rec_t, t_end, rotary, axis_names))
+    return out
 
 
 def _build_signal(
@@ -549,7 +552,7 @@ def _build_signal(
         raise IngestError(f"{what}: interval {attrs['interval']!r} must be > 0 s", 422)
     if not sig.recs:
         raise IngestError(f"{what}: no value in any rec row", 422)
-    recs = np.frombuffer(sig.recs, dtype=np.int64)
+    recs = np.frombuffer(sig.recs, dtype=np.intc)
     vals = np.frombuffer(sig.vals, dtype=np.float64)
     nonfinite = np.flatnonzero(~np.isfinite(vals))
     if nonfinite.size:

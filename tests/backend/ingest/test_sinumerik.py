@@ -443,3 +443,30 @@ def test_damaged_files_raise_only_ingest_error(cut, flips):
         assert err.message
     else:
         assert len(trace) > 0
+
+
+def test_streaming_keeps_memory_near_the_result_size(tmp_path):
+    """A whole-document parse needs ~12x the file on the heap; streaming stays < 3x."""
+    import tracemalloc
+
+    from backend.ingest.sinumerik_writer import sinumerik_signal, write_sinumerik
+
+    rng = np.random.default_rng(3)
+    n = 20_000
+    signals = [
+        sinumerik_signal("/Nck/!SD/nckServoDataActPos1stEnc64 [u1, 1]", rng.normal(size=n), 0.002),
+        sinumerik_signal("/Nck/!SD/nckServoDataActCurr32 [u1, 1]", rng.normal(size=n), 0.002),
+        sinumerik_signal("/Nck/!SEMA/measPos1 [u1, 1]", rng.normal(size=n // 2), 0.004),
+    ]
+    path = tmp_path / "big.xml"
+    size = write_sinumerik(path, signals)
+    assert size > 1_000_000
+    tracemalloc.start()
+    try:
+        trace = parse_sinumerik(path)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    result = sum(s.time.nbytes + s.value.nbytes for s in trace)
+    # measured here: peak ~1.6x file (result arrays 0.6x); a whole-tree parse ~12x
+    assert peak < 3.0 * size, (peak, result, size)
