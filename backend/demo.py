@@ -12,7 +12,6 @@ from __future__ import annotations
 import io
 import logging
 import math
-from dataclasses import dataclass
 from datetime import UTC, datetime
 
 import numpy as np
@@ -24,6 +23,7 @@ from backend.ingest.sinumerik_writer import sinumerik_signal, write_sinumerik
 from backend.models import Axis, Machine
 from backend.services import uploads
 from backend.settings import Settings
+from sim_core.machines import GANTRY_AXES, GEISS_AXES
 
 log = logging.getLogger(__name__)
 
@@ -33,49 +33,38 @@ DEG = math.pi / 180.0
 KV_SIEMENS_TO_SI = 1000.0 / 60.0  # 1 (m/min)/mm = 16.6667 1/s (thesis eq. 4-4)
 
 
-@dataclass(frozen=True)
-class AxisSpec:
-    name: str
-    kind: str
-    role: str
-    travel_min: float  # m or rad
-    travel_max: float  # m or rad
-    drive: str
-    master_axis: str | None = None
-
-
 _LINEAR_DRIVE = (
     "Siemens 1FK7083-5AF71 PMSM, toothed belt i=1.5, "
     "Rexroth FAR 32x32 driven-nut ballscrew, Heidenhain LC 183"
 )
+# What the dashboard shows as each axis's drive; the physics is in sim_core.machines.
+DRIVES = {
+    "X": _LINEAR_DRIVE,
+    "Y1": _LINEAR_DRIVE,
+    "Y2": _LINEAR_DRIVE,
+    "Z": _LINEAR_DRIVE.replace("PMSM", "PMSM with brake"),
+    "B": "Harmonic Drive FHA-32C-50 direct drive, ratio 50, 22-bit motor encoder",
+    "C": "Harmonic Drive FHA-40C-50 direct drive, ratio 50, 22-bit motor encoder",
+}
 
-# Travel: thesis sec. 4.3 (measured by jogging the machine: X 2450, Y 1502, Z 700 mm);
-# the 1410 mm of App. C is the catalogue stroke of a smaller unit, not this machine.
-# B/C: the thesis gives no limits; +-100 deg (B swivel) and +-360 deg (C) chosen because
-# they are the usual ranges of a fork head with FHA actuators, and wide enough for
-# every demand the thesis applies.
-GEISS_AXES: tuple[AxisSpec, ...] = (
-    AxisSpec("X", "linear", "carriage on the beam", 0.0, 2.450, _LINEAR_DRIVE),
-    AxisSpec("Y1", "linear", "gantry master", 0.0, 1.502, _LINEAR_DRIVE),
-    AxisSpec("Y2", "linear", "gantry slave", 0.0, 1.502, _LINEAR_DRIVE, master_axis="Y1"),
-    AxisSpec("Z", "linear", "column", 0.0, 0.700, _LINEAR_DRIVE),
-    AxisSpec(
-        "B",
-        "rotary",
-        "swivel head",
-        -100 * DEG,
-        100 * DEG,
-        "Harmonic Drive FHA-32C-50 direct drive, ratio 50, 22-bit motor encoder",
-    ),
-    AxisSpec(
-        "C",
-        "rotary",
-        "rotary head",
-        -360 * DEG,
-        360 * DEG,
-        "Harmonic Drive FHA-40C-50 direct drive, ratio 50, 22-bit motor encoder",
-    ),
-)
+
+def geiss_axes() -> list[Axis]:
+    """The six axes as rows, from the sim_core presets (travel: thesis sec. 4.3; B/C ranges
+    chosen there, the thesis gives none)."""
+    master, slave = GANTRY_AXES
+    return [
+        Axis(
+            name=a.name,
+            position=i,
+            kind=a.kind,
+            role=a.role,
+            travel_min=a.x_min,
+            travel_max=a.x_max,
+            drive=DRIVES[a.name],
+            master_axis=master if a.name == slave else None,
+        )
+        for i, a in enumerate(GEISS_AXES.values())
+    ]
 
 
 def install(db: Database, settings: Settings) -> None:
@@ -89,25 +78,9 @@ def install(db: Database, settings: Settings) -> None:
                 control="SINUMERIK 840D sl / SINAMICS S120",
                 is_demo=True,
             )
-            machine.axes = [
-                Axis(
-                    name=a.name,
-                    position=i,
-                    kind=a.kind,
-                    role=a.role,
-                    travel_min=a.travel_min,
-                    travel_max=a.travel_max,
-                    drive=a.drive,
-                    master_axis=a.master_axis,
-                )
-                for i, a in enumerate(GEISS_AXES)
-            ]
+            machine.axes = geiss_axes()
             session.add(machine)
-            log.info(
-                "created demo machine %s with axes %s",
-                MACHINE_NAME,
-                ", ".join(a.name for a in GEISS_AXES),
-            )
+            log.info("created demo machine %s with axes %s", MACHINE_NAME, ", ".join(GEISS_AXES))
     created = 0
     for filename, content, meta in demo_uploads():
         _, new = uploads.store_bytes(
