@@ -51,6 +51,13 @@ KNOWN_VERSIONS = re.compile(r"01\.00\.\d{2}\.\d{2}")
 HEAD_BYTES = 64 * 1024
 """How much of the file :func:`is_sinumerik_trace` and the version check look at."""
 
+MIN_INTERVAL = 1e-6
+"""Shortest sampling interval accepted, s (the fastest drive cycles are 31.25 us)."""
+MAX_INTERVAL = 3600.0
+"""Longest sampling interval accepted, s."""
+MAX_SAMPLES = 20_000_000
+"""Most samples one signal may have (11 h at 2 ms; 160 MB per float64 array)."""
+
 _CLEAR_EVERY = 512  # rec rows between clearing the frame's children (memory vs. overhead)
 
 
@@ -343,6 +350,8 @@ def _parse_stream(
         raise IngestError(
             f"XML not well-formed at line {line}, column {col}: {reason}", 422
         ) from None
+    except LookupError as exc:  # an XML declaration naming an encoding Python lacks
+        raise IngestError(f"XML declaration names an unknown encoding ({exc})", 422) from None
     if not frames:
         raise IngestError("no <traceData>/<dataFrame> element: the trace holds no data", 422)
     rotary = frozenset(rotary_axes)
@@ -525,13 +534,16 @@ def _build_signals(
             f"(previous rec at {rec_t[i - 1]:.6f})",
             422,
         )
-    t_end = float(rec_t[-1]) if header.stop_inc is None else max(header.stop_inc, rec_t[-1])
+    bounded = header.stop_inc is not None
+    t_end = max(header.stop_inc, rec_t[-1]) if header.stop_inc is not None else float(rec_t[-1])
     # Pop each accumulator as its signal is built, so raw writes and finished arrays
     # are not all held at once.
     out = []
     pending = frame.signals
     for sid in list(pending):
-        out.append(_build_signal(frame_no, pending.pop(sid), rec_t, t_end, rotary, axis_names))
+        out.append(
+            _build_signal(frame_no, pending.pop(sid), rec_t, t_end, bounded, rotary, axis_names)
+        )
     return out
 
 
@@ -540,6 +552,7 @@ def _build_signal(
     sig: _Signal,
     rec_t: np.ndarray,
     t_end: float,
+    bounded: bool,
     rotary: frozenset[int],
     axis_names: dict[int, str],
 ) -> TraceSignal:
@@ -548,8 +561,11 @@ def _build_signal(
     if "interval" not in attrs:
         raise IngestError(f"{what}: no interval attribute", 422)
     interval = _number(attrs["interval"], f"{what}: interval")
-    if interval <= 0.0:
-        raise IngestError(f"{what}: interval {attrs['interval']!r} must be > 0 s", 422)
+    if not MIN_INTERVAL <= interval <= MAX_INTERVAL:
+        raise IngestError(
+            f"{what}: interval {attrs['interval']!r} outside {MIN_INTERVAL:g}..{MAX_INTERVAL:g} s",
+            422,
+        )
     if not sig.recs:
         raise IngestError(f"{what}: no value in any rec row", 422)
     recs = np.frombuffer(sig.recs, dtype=np.intc)
@@ -563,6 +579,12 @@ def _build_signal(
     t_write = rec_t[recs]
     t0 = float(t_write[0])
     k_float = (t_write - t0) / interval
+    if k_float[-1] >= MAX_SAMPLES:
+        raise IngestError(
+            f"{what}: value at time {t_write[-1]:.6f} lies more than {MAX_SAMPLES} samples "
+            "after the signal's first sample",
+            422,
+        )
     k = np.rint(k_float).astype(np.int64)
     off = np.flatnonzero(np.abs(k_float - k) > 0.25)
     if off.size:
@@ -592,8 +614,17 @@ def _build_signal(
                 f"datapointCount={n} samples of {interval:g} s",
                 422,
             )
+        # The frame's duration bounds the count (1 % and 2 samples of slack), which also
+        # keeps a forged count from allocating arbitrary memory.
+        fits = math.floor((t_end - t0) / interval + 0.25) + 1
+        if n > MAX_SAMPLES or (bounded and n > fits * 1.01 + 2):
+            raise IngestError(
+                f"{what}: datapointCount={n} does not fit the frame, which ends at "
+                f"{t_end:.6f} s ({fits} samples of {interval:g} s)",
+                422,
+            )
     else:
-        n = max(int(k[-1]), math.floor((t_end - t0) / interval + 0.25)) + 1
+        n = min(max(int(k[-1]), math.floor((t_end - t0) / interval + 0.25)) + 1, MAX_SAMPLES)
     # Forward fill: sample j takes the last value written at or before it.
     pick = np.full(n, -1, dtype=np.int64)
     pick[k] = np.arange(k.size, dtype=np.int64)

@@ -470,3 +470,12 @@ def test_streaming_keeps_memory_near_the_result_size(tmp_path):
     result = sum(s.time.nbytes + s.value.nbytes for s in trace)
     # measured here: peak ~1.6x file (result arrays 0.6x); a whole-tree parse ~12x
     assert peak < 3.0 * size, (peak, result, size)
+
+
+def test_forged_counts_and_intervals_are_refused(tmp_path):
+    text = SAMPLE_TEXT.replace('datapointCount="750"', 'datapointCount="99999999999"', 1)
+    _fails(_write(tmp_path, text), 422, "f6", "does not fit the frame")
+    text = SAMPLE_TEXT.replace('interval="0.004000"', 'interval="1e-300"', 1)
+    _fails(_write(tmp_path, text), 422, "f6", "interval", "outside")
+    text = SAMPLE_TEXT.replace('<rec time="2.998000"', '<rec time="1e300"', 1)
+    _fails(_write(tmp_path, text), 422, "f2", "samples")
