@@ -1,0 +1,153 @@
+"""Run an AE reader on an untrusted file in a child process with size, time and memory limits.
+
+Parsers of binary formats (``scipy.io.loadmat``, npTDMS, SQLite, libsndfile) are not hardened
+against hostile input: a crafted file can make them allocate without bound, loop, or crash.
+The child process gets an address-space and CPU-time limit and may not write files; the
+parent waits at most ``timeout_s`` and kills it. Every way the child can fail becomes an
+:class:`~backend.ingest.errors.IngestError` (413 too large / too much memory, 422 otherwise).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import multiprocessing.connection
+import pathlib
+import pickle
+import resource
+import signal
+from dataclasses import dataclass
+from typing import Any
+
+from backend.ingest.ae_records import AECapture, read_ae
+from backend.ingest.errors import IngestError
+
+
+@dataclass(frozen=True)
+class SandboxLimits:
+    """Limits for one parse.
+
+    Attributes
+    ----------
+    max_file_bytes
+        Largest file accepted, bytes (413 above). 512 MiB: ~500 TiePie records of 131072
+        float64 samples, more than a feed-rate series.
+    timeout_s
+        Wall-clock limit for the child, s (the 2.4 MB sample CSV parses in ~0.15 s).
+    memory_bytes
+        Address-space limit of the child, bytes (numpy, scipy and their libraries need
+        ~1 GiB of address space before reading anything).
+    cpu_s
+        CPU-time limit of the child, s (a second guard if the wall clock is not enough).
+    """
+
+    max_file_bytes: int = 512 * 2**20
+    timeout_s: float = 60.0
+    memory_bytes: int = 4 * 2**30
+    cpu_s: int = 120
+
+
+def _child(
+    conn: multiprocessing.connection.Connection,
+    path: str,
+    kind: str | None,
+    sample_rate_hz: float | None,
+    limits: SandboxLimits,
+) -> None:
+    resource.setrlimit(resource.RLIMIT_AS, (limits.memory_bytes, limits.memory_bytes))
+    resource.setrlimit(resource.RLIMIT_CPU, (limits.cpu_s, limits.cpu_s))
+    resource.setrlimit(resource.RLIMIT_FSIZE, (0, 0))  # the parser has nothing to write
+    result: tuple[str, Any]
+    try:
+        result = ("ok", read_ae(pathlib.Path(path), kind=kind, sample_rate_hz=sample_rate_hz))
+    except IngestError as e:
+        result = ("error", (e.message, e.status_code))
+    except MemoryError:
+        result = ("error", ("the file needs more memory to parse than allowed", 413))
+    except BaseException as e:  # the child reports every failure, whatever its type
+        result = ("error", (f"the reader failed: {type(e).__name__}: {e}"[:300], 422))
+    try:
+        conn.send_bytes(pickle.dumps(result, protocol=pickle.HIGHEST_PROTOCOL))
+    except MemoryError:
+        conn.send_bytes(pickle.dumps(("error", ("the parsed capture is too large", 413))))
+    finally:
+        conn.close()
+
+
+def _context() -> mp.context.BaseContext:
+    # forkserver: children fork from a clean single-threaded server (not from a threaded web
+    # worker), with the readers imported once
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(["backend.ingest.ae_records"])
+    return ctx
+
+
+def read_ae_sandboxed(
+    path: pathlib.Path,
+    *,
+    kind: str | None = None,
+    sample_rate_hz: float | None = None,
+    limits: SandboxLimits | None = None,
+) -> AECapture:
+    """:func:`~backend.ingest.ae_records.read_ae` in a limited child process.
+
+    Parameters
+    ----------
+    path
+        The stored upload (the child opens it read-only).
+    kind, sample_rate_hz
+        As for :func:`~backend.ingest.ae_records.read_ae`.
+    limits
+        Size, time and memory limits (:class:`SandboxLimits` defaults when ``None``).
+
+    Raises
+    ------
+    IngestError
+        The reader's own error, or 413 (file or memory too large), or 422 (time limit, the
+        child crashed or was killed).
+    """
+    limits = limits or SandboxLimits()
+    try:
+        size = path.stat().st_size
+    except OSError as e:
+        raise IngestError(f"cannot open the file: {e.strerror}", 422) from e
+    if size > limits.max_file_bytes:
+        raise IngestError(
+            f"file of {size} bytes exceeds the limit of {limits.max_file_bytes} bytes", 413
+        )
+    if size == 0:
+        raise IngestError("the file is empty", 422)
+    ctx = _context()
+    parent, child = ctx.Pipe(duplex=False)
+    proc = ctx.Process(  # type: ignore[attr-defined]
+        target=_child, args=(child, str(path), kind, sample_rate_hz, limits), daemon=True
+    )
+    proc.start()
+    child.close()
+    try:
+        if not parent.poll(limits.timeout_s):
+            raise IngestError(f"parsing took longer than {limits.timeout_s:g} s", 422)
+        try:
+            status, payload = pickle.loads(parent.recv_bytes())
+        except (EOFError, OSError) as e:
+            proc.join(1.0)
+            raise IngestError(_death_message(proc.exitcode), 422) from e
+    finally:
+        if proc.is_alive():
+            proc.kill()
+        proc.join(5.0)
+        parent.close()
+    if status == "ok":
+        capture: AECapture = payload
+        return capture
+    message, code = payload
+    raise IngestError(message, code)
+
+
+def _death_message(exitcode: int | None) -> str:
+    if exitcode is not None and exitcode < 0:
+        sig = -exitcode
+        name = signal.Signals(sig).name if sig in signal.Signals._value2member_map_ else sig
+        if sig in (signal.SIGXCPU, signal.SIGKILL):
+            return f"the reader was stopped by its resource limits ({name})"
+        return f"the reader crashed on this file ({name})"
+    return f"the reader ended without a result (exit code {exitcode})"

@@ -1,0 +1,74 @@
+"""Hand-made captures: WAV (soundfile) and NumPy ``.npy`` files.
+
+WAV: one record per channel at the file's sample rate; float WAV samples are taken as volts,
+PCM samples as fractions of full scale with full scale = 1 V (WAV carries no volts; metadata
+says so). ``.npy``: a 1-D array is one record, a 2-D array ``(n_samples, n_channels)`` one
+record per column; the sample rate must come with the upload. Pickled objects are refused.
+"""
+
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+import soundfile
+
+from backend.ingest.ae_records import AECapture, AERecord, finite_samples, make_record
+from backend.ingest.errors import IngestError
+
+
+def read(
+    path: pathlib.Path, *, kind: str = "wav", sample_rate_hz: float | None = None
+) -> AECapture:
+    """Read a ``.wav`` (``kind="wav"``) or ``.npy`` (``kind="npy"``) capture.
+
+    Raises
+    ------
+    IngestError
+        422 for unreadable content, an object array, or a ``.npy`` without sample rate.
+    """
+    return _read_npy(path, sample_rate_hz) if kind == "npy" else _read_wav(path)
+
+
+def _read_wav(path: pathlib.Path) -> AECapture:
+    try:
+        info = soundfile.info(str(path))
+        data, fs = soundfile.read(str(path), dtype="float64", always_2d=True)
+    except (RuntimeError, soundfile.LibsndfileError, ValueError) as e:
+        raise IngestError(f"unreadable WAV file: {e}"[:300]) from e
+    records = tuple(
+        make_record(
+            f"WAV channel {k + 1}",
+            samples=finite_samples(data[:, k], f"WAV channel {k + 1}"),
+            sample_rate_hz=float(fs),
+            channel=f"{k + 1}",
+        )
+        for k in range(data.shape[1])
+    )
+    meta = {"subtype": info.subtype, "volts_per_full_scale": 1.0, "channels": info.channels}
+    return AECapture(kind="wav", records=records, metadata=meta)
+
+
+def _read_npy(path: pathlib.Path, sample_rate_hz: float | None) -> AECapture:
+    try:
+        data = np.load(path, allow_pickle=False, mmap_mode=None)
+    except ValueError as e:
+        raise IngestError(f"unreadable .npy file (object arrays are refused): {e}"[:300]) from e
+    if not isinstance(data, np.ndarray) or data.ndim not in (1, 2):
+        raise IngestError(f".npy must hold a 1-D or 2-D array, got {getattr(data, 'shape', '?')}")
+    if sample_rate_hz is None:
+        raise IngestError(".npy files carry no sample rate: give sample_rate_hz with the upload")
+    columns = [data] if data.ndim == 1 else [data[:, k] for k in range(data.shape[1])]
+    records: list[AERecord] = []
+    for k, col in enumerate(columns):
+        what = f".npy column {k + 1}"
+        records.append(
+            make_record(
+                what,
+                samples=finite_samples(col, what),
+                sample_rate_hz=float(sample_rate_hz),
+                channel=f"{k + 1}",
+            )
+        )
+    meta = {"dtype": str(data.dtype), "shape": list(data.shape)}
+    return AECapture(kind="npy", records=tuple(records), metadata=meta)
