@@ -265,6 +265,34 @@ class _Prefixed(io.RawIOBase):
         return out
 
 
+class _RecError(IngestError):
+    """An error at one rec row; :func:`_parse_stream` adds the row's line number."""
+
+    def __init__(self, message: str, frame_no: int, rec_no: int) -> None:
+        super().__init__(message, 422)
+        self.frame_no = frame_no
+        self.rec_no = rec_no
+
+
+def _locate_rec(stream: IO[bytes], start: int, frame_no: int, rec_no: int) -> int | None:
+    """Line number of rec #rec_no (0-based) of dataFrame #frame_no, by a rescan from
+    ``start``; None if the stream cannot be re-read. Only runs when reporting an error."""
+    try:
+        stream.seek(start)
+    except (OSError, ValueError):
+        return None
+    frames_seen, recs_seen = -1, 0
+    for line_no, line in enumerate(stream, start=1):
+        if b"<dataFrame" in line:
+            frames_seen += line.count(b"<dataFrame")
+            recs_seen = 0
+        if frames_seen == frame_no and b"<rec" in line:
+            recs_seen += line.count(b"<rec ") + line.count(b"<rec/")
+            if recs_seen > rec_no:
+                return line_no
+    return None
+
+
 class _Signal:
     """Accumulates one dataSignal's writes: rec numbers and values."""
 
@@ -333,13 +361,30 @@ def parse_sinumerik(
 def _parse_stream(
     stream: IO[bytes], rotary_axes: Collection[int], axis_names: Mapping[int, str] | None
 ) -> Trace:
+    try:
+        start = stream.tell() if stream.seekable() else None
+    except (OSError, ValueError, AttributeError):
+        start = None
     head = stream.read(HEAD_BYTES)
     if not isinstance(head, bytes):
         raise TypeError("source must be opened in binary mode")
     version = _check_head(head)
+    reader = _Prefixed(head, stream)
+    try:
+        return _parse_frames(reader, version, rotary_axes, axis_names)
+    except _RecError as exc:
+        line = None if start is None else _locate_rec(stream, start, exc.frame_no, exc.rec_no)
+        raise IngestError(f"line {line}, {exc.message}" if line else exc.message, 422) from None
+
+
+def _parse_frames(
+    reader: _Prefixed,
+    version: str,
+    rotary_axes: Collection[int],
+    axis_names: Mapping[int, str] | None,
+) -> Trace:
     frames: list[_Frame] = []
     sample_rates: dict[str, float] = {}
-    reader = _Prefixed(head, stream)
     try:
         _scan(reader, frames, sample_rates)
     except ET.ParseError as exc:
@@ -437,27 +482,28 @@ def _rec_error(frame_no: int, rec_no: int, frame: _Frame, attrs: dict[str, str])
     time = attrs.get("time")
     where = _rec_text(frame_no, rec_no, time)
     if time is None:
-        raise IngestError(f"{where}: no time attribute", 422)
+        raise _RecError(f"{where}: no time attribute", frame_no, rec_no)
     try:
         float(time)
     except ValueError:
-        raise IngestError(f"{where}: time {time!r} is not a number", 422) from None
+        raise _RecError(f"{where}: time {time!r} is not a number", frame_no, rec_no) from None
     for key, text in attrs.items():
         if key == "time":
             continue
         sig = frame.signals.get(key)
         if sig is None:
             declared = ", ".join(frame.signals) or "none"
-            raise IngestError(
+            raise _RecError(
                 f"{where}: attribute {key}={text!r} names no declared dataSignal "
                 f"(declared: {declared})",
-                422,
+                frame_no,
+                rec_no,
             )
         try:
             float(text)
         except ValueError:
-            raise IngestError(
-                f"{where}: {_describe(sig)} value {text!r} is not a number", 422
+            raise _RecError(
+                f"{where}: {_describe(sig)} value {text!r} is not a number", frame_no, rec_no
             ) from None
     raise IngestError(f"{where}: invalid rec", 422)  # pragma: no cover - defensive
 
@@ -525,14 +571,17 @@ def _build_signals(
     bad = np.flatnonzero(~np.isfinite(rec_t))
     if bad.size:
         i = int(bad[0])
-        raise IngestError(f"{_rec_text(frame_no, i, repr(rec_t[i]))}: time is not finite", 422)
+        raise _RecError(
+            f"{_rec_text(frame_no, i, repr(rec_t[i]))}: time is not finite", frame_no, i
+        )
     back = np.flatnonzero(np.diff(rec_t) < 0.0)
     if back.size:
         i = int(back[0]) + 1
-        raise IngestError(
+        raise _RecError(
             f"{_rec_text(frame_no, i, f'{rec_t[i]:.6f}')}: time goes backwards "
             f"(previous rec at {rec_t[i - 1]:.6f})",
-            422,
+            frame_no,
+            i,
         )
     bounded = header.stop_inc is not None
     t_end = max(header.stop_inc, rec_t[-1]) if header.stop_inc is not None else float(rec_t[-1])
@@ -573,8 +622,10 @@ def _build_signal(
     nonfinite = np.flatnonzero(~np.isfinite(vals))
     if nonfinite.size:
         i = int(nonfinite[0])
-        raise IngestError(
-            f"{what}: value {vals[i]!r} at time {rec_t[recs[i]]:.6f} is not finite", 422
+        raise _RecError(
+            f"{what}: value {vals[i]!r} at time {rec_t[recs[i]]:.6f} is not finite",
+            frame_no,
+            int(recs[i]),
         )
     t_write = rec_t[recs]
     t0 = float(t_write[0])
@@ -589,16 +640,19 @@ def _build_signal(
     off = np.flatnonzero(np.abs(k_float - k) > 0.25)
     if off.size:
         i = int(off[0])
-        raise IngestError(
+        raise _RecError(
             f"{what}: value at time {t_write[i]:.6f} is off its {interval:g} s sampling grid "
             f"(first sample at {t0:.6f})",
-            422,
+            frame_no,
+            int(recs[i]),
         )
     dup = np.flatnonzero(np.diff(k) <= 0)
     if dup.size:
         i = int(dup[0]) + 1
-        raise IngestError(
-            f"{what}: two values for the sample at time {t0 + k[i] * interval:.6f}", 422
+        raise _RecError(
+            f"{what}: two values for the sample at time {t0 + k[i] * interval:.6f}",
+            frame_no,
+            int(recs[i]),
         )
     count_text = attrs.get("datapointCount")
     if count_text:

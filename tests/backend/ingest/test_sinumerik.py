@@ -333,7 +333,9 @@ def test_non_numeric_rec_value(tmp_path):
     rec_lines = [i for i, line in enumerate(lines) if "<rec " in line]
     target = rec_lines[100]
     lines[target] = re.sub(r'f5="[^"]*"', 'f5="12,5x"', lines[target])
-    err = _fails(_write(tmp_path, "".join(lines)), 422, "rec #101", "f5", "'12,5x'")
+    err = _fails(
+        _write(tmp_path, "".join(lines)), 422, f"line {target + 1}", "rec #101", "f5", "'12,5x'"
+    )
     assert "nckServoDataActCurr32" in err.message
     assert "time=0.200000" in err.message
 
@@ -383,12 +385,18 @@ def test_entity_declarations_refused(tmp_path):
 
 def test_rec_names_undeclared_signal(tmp_path):
     text = SAMPLE_TEXT.replace('f7="4"/>', 'f7="4" f9="1.0"/>', 1)
-    _fails(_write(tmp_path, text), 422, "rec #3", "f9", "no declared dataSignal")
+    err = _fails(_write(tmp_path, text), 422, "rec #3", "f9", "no declared dataSignal")
+    assert err.message.startswith("line 28, ")
+    # from a stream that cannot seek, the same error without the line
+    stream = io.BufferedReader(io.BytesIO(text.encode()))  # type: ignore[arg-type]
+    stream.seekable = lambda: False  # type: ignore[method-assign]
+    with pytest.raises(IngestError, match=r"^dataFrame 1, rec #3"):
+        parse_sinumerik(stream)
 
 
 def test_time_going_backwards(tmp_path):
     text = SAMPLE_TEXT.replace('<rec time="0.006000"', '<rec time="0.001000"', 1)
-    _fails(_write(tmp_path, text), 422, "rec #4", "backwards")
+    _fails(_write(tmp_path, text), 422, "line 29,", "rec #4", "backwards")
 
 
 def test_value_beyond_datapoint_count(tmp_path):
