@@ -349,6 +349,15 @@ def parse_sinumerik(
         415 if the file is not a trace session or declares an unknown schema version,
         422 if it is one but its content is invalid (the message names element, signal,
         rec and value).
+    Examples
+    --------
+    >>> trace = parse_sinumerik(
+    ...     "tests/data/sinumerik-trace/synthetic_Y1_trapezoid.xml", axis_names={2: "Y1"}
+    ... )
+    >>> [(s.id, s.kind.value, s.unit, s.interval, len(s)) for s in trace][4:6]
+    [('f5', 'iq', 'A', 0.002, 1500), ('f6', 'position_actual_1', 'm', 0.004, 750)]
+    >>> round(float(trace.find("position_setpoint", axis=2).value[-1]), 9)  # 100 mm
+    0.1
     """
     if isinstance(source, bytes | bytearray | memoryview):
         return _parse_stream(io.BytesIO(bytes(source)), rotary_axes, axis_names)

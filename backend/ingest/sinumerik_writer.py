@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from datetime import UTC, datetime
 from typing import IO
 from xml.sax.saxutils import quoteattr
@@ -88,7 +88,7 @@ def sinumerik_signal(
 
 def write_sinumerik(
     dest: str | os.PathLike[str] | IO[bytes],
-    trace: Trace | Sequence[TraceSignal],
+    trace: Trace | Sequence[TraceSignal] | Mapping[str, tuple[npt.ArrayLike, float]],
     *,
     start_time: datetime | None = None,
     version: str = DEFAULT_VERSION,
@@ -102,15 +102,37 @@ def write_sinumerik(
     dest
         Path or binary file object.
     trace
-        A parsed :class:`Trace` (its first frame's start time is kept) or signals, e.g.
-        from :func:`sinumerik_signal`. Ids are renumbered f1..fN in the given order.
+        A parsed :class:`Trace` (its first frame's start time is kept), signals (e.g. from
+        :func:`sinumerik_signal`), or plain arrays as ``{NC variable: (SI values,
+        interval in s)}`` (linear axes, first sample at 0 s). Ids are renumbered f1..fN
+        in the given order.
     start_time
         Wall-clock start written to the frame header (default: the trace's, else now).
     decimals
         Digits after the point for values and times, as the controller writes them (6);
         None writes values with full float precision (``repr``).
+
+    Examples
+    --------
+    >>> import io
+    >>> import numpy as np
+    >>> from backend.ingest.sinumerik import parse_sinumerik
+    >>> buf = io.BytesIO()
+    >>> _ = write_sinumerik(buf, {
+    ...     "/Nck/!SD/nckServoDataCmdPos2ndEnc64 [u1, 2]": (np.array([0.0, 1e-3, 1e-3]), 0.002),
+    ...     "/Nck/!SD/nckServoDataActCurr32 [u1, 2]": (np.array([0.5, 0.5]), 0.004),
+    ... })
+    >>> [line.strip() for line in buf.getvalue().decode().splitlines() if "<rec" in line]
+    ['<rec time="0.000000" f1="0.000000" f2="0.500000"/>', '<rec time="0.002000" f1="1.000000"/>']
+    >>> parse_sinumerik(buf.getvalue()).signals[0].value.tolist()
+    [0.0, 0.001, 0.001]
     """
-    signals = list(trace.signals if isinstance(trace, Trace) else trace)
+    if isinstance(trace, Trace):
+        signals = list(trace.signals)
+    elif isinstance(trace, Mapping):
+        signals = [sinumerik_signal(name, v, dt) for name, (v, dt) in trace.items()]
+    else:
+        signals = list(trace)
     if not signals:
         raise ValueError("write_sinumerik needs at least one signal")
     if start_time is None:

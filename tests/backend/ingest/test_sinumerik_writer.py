@@ -120,7 +120,10 @@ def test_integer_types_written_as_integers_and_units():
 
 
 def test_rewrite_sample_keeps_every_value(tmp_path):
-    sample = parse_sinumerik("tests/data/sinumerik-trace/synthetic_Y1_trapezoid.xml")
+    from pathlib import Path
+
+    root = Path(__file__).parents[3]
+    sample = parse_sinumerik(root / "tests/data/sinumerik-trace/synthetic_Y1_trapezoid.xml")
     out = tmp_path / "again.xml"
     n_bytes = write_sinumerik(out, sample)
     assert n_bytes == out.stat().st_size
@@ -137,3 +140,24 @@ def test_writer_rejects_unusable_signals():
     bad = sinumerik_signal("/Nck/!SEMA/measPos1 [u1, 1]", [0.0, np.nan], 0.002)
     with pytest.raises(ValueError, match="finite"):
         write_sinumerik(io.BytesIO(), [bad])
+
+
+def test_docstring_examples_run(monkeypatch):
+    import doctest
+    from pathlib import Path
+
+    monkeypatch.chdir(Path(__file__).parents[3])  # the examples use repo-relative paths
+
+    from backend.ingest import sinumerik, sinumerik_writer
+
+    for module in (sinumerik, sinumerik_writer):
+        result = doctest.testmod(module)
+        assert result.attempted > 0 and result.failed == 0, module.__name__
+
+
+def test_plain_arrays_mapping():
+    _, trace = _roundtrip({"/Nck/!SEMA/measPos1 [u1, 3]": (np.array([0.0, 0.002, 0.002]), 0.004)})
+    (sig,) = trace
+    assert (sig.kind, sig.axis, sig.unit) == (SignalKind.POSITION_ACTUAL_1, 3, "m")
+    np.testing.assert_allclose(sig.time, [0.0, 0.004, 0.008])
+    np.testing.assert_allclose(sig.value, [0.0, 0.002, 0.002])
