@@ -179,7 +179,7 @@ def _read(source: str | os.PathLike[str] | bytes | BinaryIO) -> bytes:
             raise TypeError("source must be opened in binary mode")
     if not raw:
         raise IngestError("empty file (0 bytes): no CSV trace", 422)
-    if b"\x00" in raw[:4096]:
+    if b"\x00" in raw:
         raise IngestError("binary content (NUL bytes): not a CSV text file", 415)
     return raw
 
@@ -194,13 +194,16 @@ def _decode(raw: bytes) -> str:
 def _split(line: str, delim: str) -> list[str]:
     if '"' not in line:  # the common case, ~5x faster than the csv module
         return [f.strip() for f in line.split(delim)]
-    return [f.strip() for f in next(csv.reader([line], delimiter=delim))]
+    try:
+        return [f.strip() for f in next(csv.reader([line], delimiter=delim))]
+    except csv.Error as exc:  # NUL bytes, over-long quoted fields
+        raise IngestError(f"unreadable CSV line {line[:40]!r}: {exc}", 422) from None
 
 
 def _detect_delimiter(sample: Sequence[str]) -> str:
     """The delimiter giving the same field count (> 1) on the last lines of the file."""
     for cand in _DELIMITERS:
-        counts = {len(next(csv.reader([line], delimiter=cand))) for line in sample}
+        counts = {len(_split(line, cand)) for line in sample}
         if len(counts) == 1 and counts.pop() > 1:
             return cand
     best = max(_DELIMITERS, key=lambda c: min(line.count(c) for line in sample))

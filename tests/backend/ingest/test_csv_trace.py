@@ -155,3 +155,8 @@ def test_unit_table_is_consistent():
     si = {"s", "m", "rad", "m/s", "rad/s", "m/s^2", "A", "V", "W", "N", "N*m", "%", ""}
     assert {unit for unit, _ in UNITS.values()} <= si
     assert UNITS["mm/min"][1] == pytest.approx(1 / 60_000)
+
+
+def test_csv_module_errors_are_mapped():
+    _fails(b"time;x\n0;1\n" + b"x" * 5000 + b'\n1;"a\x00"\n', 415, "NUL")
+    _fails(b'time;x\n0;1\n1;"' + b"9" * 200_000 + b'"\n', 422, "unreadable CSV line")
