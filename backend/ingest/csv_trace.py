@@ -88,6 +88,9 @@ UNITS: dict[str, tuple[str, float]] = {
 }
 """Unit string (case-sensitive: ``mm`` vs ``Mm`` matter) -> (SI unit, SI per unit)."""
 
+HEADER_LINES = 1000
+"""The header (and any metadata above it) must start within this many non-blank lines."""
+
 TIME_NAMES = ("time", "t", "zeit", "timestamp", "time_s", "sec", "seconds", "relative time")
 """Header names (case-insensitive, unit stripped) taken as the time column by default."""
 
@@ -151,19 +154,22 @@ def parse_csv_trace(
     if decimal is not None and decimal not in (".", ","):
         raise IngestError(f"decimal separator must be '.' or ',', got {decimal!r}", 422)
     delim = delimiter or _detect_delimiter([line for _, line in numbered[-50:]])
-    rows = [(no, _split(row, delim)) for no, row in numbered]
+    # Header, units and metadata sit in the first lines; only those are split here.
+    rows = [(no, _split(row, delim)) for no, row in numbered[:HEADER_LINES]]
     header_at, data_at = _find_data(rows)
     width = len(rows[data_at][1])
     if header_at is not None:
         width = max(width, len(rows[header_at][1]))
     names, header_units, names_at = _header(rows, header_at, width)
     metadata = _metadata(rows[: names_at if names_at is not None else data_at])
-    data = rows[data_at:]
-    dec = decimal or _detect_decimal(data, delim)
-    columns = _columns(data, names, dec)
+    dec = decimal or _detect_decimal(rows[data_at:], delim)
+    data = numbered[data_at:]
+    columns = _fast_columns(data, delim, dec, width)
+    if columns is None:
+        columns = _columns([(no, _split(line, delim)) for no, line in data], names, dec)
     return _build(
-        names, header_units, columns, data, units or {}, time_column, kinds or {}, axis, axis_name,
-        metadata | {"delimiter": delim, "decimal": dec},
+        names, header_units, columns, [no for no, _ in data], units or {}, time_column,
+        kinds or {}, axis, axis_name, metadata | {"delimiter": delim, "decimal": dec},
     )  # fmt: skip
 
 
@@ -242,7 +248,9 @@ def _find_data(rows: list[tuple[int, list[str]]]) -> tuple[int | None, int]:
         if _is_data_row(rows[i][1]):
             header = i - 1 if i > 0 and len(rows[i - 1][1]) >= 2 else None
             return header, i
-    raise IngestError("no numeric data rows found: not a CSV trace", 422)
+    raise IngestError(
+        f"no numeric data rows found in the first {len(rows)} lines: not a CSV trace", 422
+    )
 
 
 def _metadata(rows: list[tuple[int, list[str]]]) -> dict[str, str]:
@@ -308,9 +316,30 @@ def _detect_decimal(data: list[tuple[int, list[str]]], delim: str) -> str:
     return "," if comma > dot else "."
 
 
-def _columns(
-    data: list[tuple[int, list[str]]], names: list[str], dec: str
-) -> list[list[float | None]]:
+def _fast_columns(
+    data: list[tuple[int, str]], delim: str, dec: str, width: int
+) -> list[np.ndarray] | None:
+    """Columns by numpy's C reader (~20x faster), or None if anything is unusual.
+
+    Any file this refuses (empty cells, ragged rows, words, inf) goes through
+    :func:`_columns`, which accepts or rejects it with a message naming the line.
+    """
+    lines = [line for _, line in data]
+    if dec == "," and delim != ",":
+        lines = [line.replace(",", ".") for line in lines]
+    try:
+        arr = np.loadtxt(
+            lines, delimiter=delim, dtype=np.float64, comments=None, ndmin=2, quotechar='"'
+        )
+    except ValueError:
+        return None
+    if arr.shape != (len(lines), width) or np.isinf(arr).any():
+        return None
+    return [np.ascontiguousarray(arr[:, i]) for i in range(width)]
+
+
+def _columns(data: list[tuple[int, list[str]]], names: list[str], dec: str) -> list[np.ndarray]:
+    """Columns parsed cell by cell: empty cells are NaN (filled later), errors name the line."""
     width = len(names)
     cols: list[list[float | None]] = [[] for _ in range(width)]
     for no, fields in data:
@@ -338,7 +367,7 @@ def _columns(
                     f"line {no}, column {names[i]!r}: {fields[i]!r} is not finite", 422
                 )
             cols[i].append(value)
-    return cols
+    return [np.array([np.nan if v is None else v for v in c], dtype=np.float64) for c in cols]
 
 
 def _find_time(names: list[str], time_column: str | None) -> int:
@@ -372,8 +401,8 @@ def _unit(column: str, unit: str) -> tuple[str, float]:
 def _build(
     names: list[str],
     header_units: dict[str, str],
-    columns: list[list[float | None]],
-    data: list[tuple[int, list[str]]],
+    columns: list[np.ndarray],
+    line_nos: list[int],
     units: Mapping[str, str],
     time_column: str | None,
     kinds: Mapping[str, SignalKind | str],
@@ -394,16 +423,18 @@ def _build(
     if t_unit != "s":
         raise IngestError(f"time column {t_name!r}: unit must be a time unit, not {t_unit!r}", 422)
     t_col = columns[ti]
-    for (no, _), v in zip(data, t_col, strict=True):
-        if v is None:
-            raise IngestError(f"line {no}, time column {t_name!r}: empty time", 422)
-    time = np.array(t_col, dtype=np.float64) * t_scale
+    empty = np.flatnonzero(np.isnan(t_col))
+    if empty.size:
+        raise IngestError(
+            f"line {line_nos[int(empty[0])]}, time column {t_name!r}: empty time", 422
+        )
+    time = t_col * t_scale
     back = np.flatnonzero(np.diff(time) <= 0.0)
     if back.size:
         i = int(back[0]) + 1
         raise IngestError(
-            f"line {data[i][0]}, time column {t_name!r}: time {t_col[i]} does not increase "
-            f"(previous {t_col[i - 1]})",
+            f"line {line_nos[i]}, time column {t_name!r}: time {t_col[i]:g} does not increase "
+            f"(previous {t_col[i - 1]:g})",
             422,
         )
     if time.size < 2:
@@ -413,7 +444,8 @@ def _build(
         if i == ti:
             continue
         col = columns[i]
-        first = next((j for j, v in enumerate(col) if v is not None), None)
+        present = np.flatnonzero(~np.isnan(col))
+        first = int(present[0]) if present.size else None
         if first is None:
             if name.startswith("col") or not name:
                 continue  # an empty trailing column from a trailing delimiter
@@ -426,7 +458,7 @@ def _build(
 
 def _signal(
     name: str,
-    col: list[float | None],
+    col: np.ndarray,
     first: int,
     time: np.ndarray,
     units: Mapping[str, str],
@@ -435,7 +467,7 @@ def _signal(
     axis: int | None,
     axis_name: str | None,
 ) -> TraceSignal:
-    values = np.array([np.nan if v is None else v for v in col[first:]], dtype=np.float64)
+    values = col[first:]
     # forward fill the empty cells
     idx = np.where(np.isnan(values), 0, np.arange(values.size))
     np.maximum.accumulate(idx, out=idx)

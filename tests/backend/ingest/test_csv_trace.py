@@ -160,3 +160,27 @@ def test_unit_table_is_consistent():
 def test_csv_module_errors_are_mapped():
     _fails(b"time;x\n0;1\n" + b"x" * 5000 + b'\n1;"a\x00"\n', 415, "NUL")
     _fails(b'time;x\n0;1\n1;"' + b"9" * 200_000 + b'"\n', 422, "unreadable CSV line")
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.lists(
+        st.lists(st.floats(-1e9, 1e9, allow_nan=False), min_size=3, max_size=3),
+        min_size=1,
+        max_size=30,
+    ),
+    st.sampled_from([(";", ","), (",", "."), ("\t", ".")]),
+)
+def test_fast_reader_agrees_with_cell_by_cell_reader(rows, fmt):
+    from backend.ingest.csv_trace import _columns, _fast_columns, _split
+
+    delim, dec = fmt
+    data = [
+        (i + 2, delim.join(repr(v).replace(".", dec) if dec == "," else repr(v) for v in row))
+        for i, row in enumerate(rows)
+    ]
+    fast = _fast_columns(data, delim, dec, 3)
+    slow = _columns([(no, _split(line, delim)) for no, line in data], ["a", "b", "c"], dec)
+    assert fast is not None
+    for f, s in zip(fast, slow, strict=True):
+        np.testing.assert_array_equal(f, s)
