@@ -2,10 +2,10 @@
 
 Private: :func:`sim_core.simulation.simulate` validates and packs the inputs. Rates: plant and
 current control every ``T_c`` (with ``n_sub`` plant sub-steps), speed control every
-``n_speed`` periods, position control every ``n_position`` periods. Integration: currents
-semi-implicit (resistance implicit, cross-coupling Gauss-Seidel), mechanics semi-implicit
-Euler with friction and the gantry coupling applied before positions are advanced; friction
-enters through its secant, implicitly.
+``n_speed`` periods, position control every ``n_position`` periods. Integration: d/q currents
+by the trapezoidal rule (the 2x2 system solved exactly, so the electrical energy balance holds
+per step), mechanics by semi-implicit Euler with spring, friction and the gantry coupling
+from the start of the step; friction enters through its secant ``F(v) / v``, implicitly.
 """
 
 from __future__ import annotations
@@ -233,19 +233,25 @@ def run(
             for a in range(n):
                 xr[a] = x_ref[j, a]
                 e_pos[a] = xr[a] - x_meas[P.pos_src[a]]
-                wr = (P.kv[a] * e_pos[a] + P.ff_v[a] * v_ref[j, a]) / P.r[a]
-                w_pos[a] = min(max(wr, -P.w_max[a]), P.w_max[a])
-                tau_ff[a] = P.ff_t[a] * P.J_eq[a] * a_ref[j, a] / P.r[a]
+                w_pos[a] = P.kv[a] * e_pos[a] / P.r[a]
         # ---- speed control ----------------------------------------------------------
         if kk % Sv.n_speed == 0:
             jw = kk // Sv.n_speed
+            # feedforward from the setpoint interpolated at the speed rate (fine interpolation)
+            j = kk // Sv.n_position
+            frac = (kk % Sv.n_position) / Sv.n_position
             for a in range(n):
+                v_ff = v_ref[j, a] + frac * (v_ref[j + 1, a] - v_ref[j, a])
+                a_ff = a_ref[j, a] + frac * (a_ref[j + 1, a] - a_ref[j, a])
+                w_cmd = w_pos[a] + P.ff_v[a] * v_ff / P.r[a]
+                w_cmd = min(max(w_cmd, -P.w_max[a]), P.w_max[a])
+                tau_ff[a] = P.ff_t[a] * P.J_eq[a] * a_ff / P.r[a]
                 thq = _quantise(th[a], P.q_M[a])
                 w_raw = (thq - th_prev[a]) / T_w if kk > 0 else 0.0
                 th_prev[a] = thq
                 w_f[a] += P.a_lp[a] * (w_raw - w_f[a])
                 dw = P.a_ramp[a] * T_w
-                w_r[a] = min(max(w_pos[a], w_r[a] - dw), w_r[a] + dw)
+                w_r[a] = min(max(w_cmd, w_r[a] - dw), w_r[a] + dw)
                 exc = tau_exc[jw, a] if n_exc > 1 else 0.0
                 lim = P.tau_max[a]
                 tau_ref[a], I_w[a] = pi_step(
@@ -303,16 +309,29 @@ def run(
                     ud, uq, _ = abc_to_dq(sa, sb, sc_, th_e)
                 ud_p[a] = ud
                 uq_p[a] = uq
+                # trapezoidal (Crank-Nicolson) step of the coupled d/q equations: A-stable,
+                # and u . i_avg = R |i_avg|^2 + d(magnetic energy) + EMF power exactly
                 w_e = P.p[a] * w[a]
-                i_d[a] = (i_d[a] + h / P.L_d[a] * (ud + w_e * P.L_q[a] * i_q[a])) / (
-                    1.0 + h * P.R_s[a] / P.L_d[a]
-                )
-                i_q[a] = (i_q[a] + h / P.L_q[a] * (uq - w_e * (P.L_d[a] * i_d[a] + P.psi_f[a]))) / (
-                    1.0 + h * P.R_s[a] / P.L_q[a]
-                )
-                tau[a] = torque(i_d[a], i_q[a], P.psi_f[a], P.L_d[a], P.L_q[a], P.p[a])
-                E_el[a] += h * 1.5 * (ud * i_d[a] + uq * i_q[a])
-                E_cu[a] += h * 1.5 * P.R_s[a] * (i_d[a] ** 2 + i_q[a] ** 2)
+                R = P.R_s[a]
+                Ld = P.L_d[a]
+                Lq = P.L_q[a]
+                a11 = Ld / h + 0.5 * R
+                a12 = -0.5 * w_e * Lq
+                a21 = 0.5 * w_e * Ld
+                a22 = Lq / h + 0.5 * R
+                b_d = ud - R * i_d[a] + w_e * Lq * i_q[a]
+                b_q = uq - R * i_q[a] - w_e * (Ld * i_d[a] + P.psi_f[a])
+                det = a11 * a22 - a12 * a21
+                di_d = (b_d * a22 - a12 * b_q) / det
+                di_q = (a11 * b_q - a21 * b_d) / det
+                id_m = i_d[a] + 0.5 * di_d
+                iq_m = i_q[a] + 0.5 * di_q
+                i_d[a] += di_d
+                i_q[a] += di_q
+                # torque of the mid-step currents drives the mechanics over this sub-step
+                tau[a] = torque(id_m, iq_m, P.psi_f[a], Ld, Lq, P.p[a])
+                E_el[a] += h * 1.5 * (ud * id_m + uq * iq_m)
+                E_cu[a] += h * 1.5 * R * (id_m**2 + iq_m**2)
             # forces from the states at the start of the sub-step
             for a in range(n):
                 if P.rigid[a] > 0.0:

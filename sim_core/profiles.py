@@ -205,27 +205,34 @@ class JerkLimited:
 @dataclass(frozen=True)
 class Sine:
     """``offset + amplitude sin(2 pi f (t - t0) + phi)`` for ``t >= t0`` (m | rad, Hz, rad),
-    held at its ``t0`` value before."""
+    held at its ``t0`` value before and, if ``cycles`` is given, after that many periods."""
 
     amplitude: float
     f: float
     offset: float = 0.0
     t0: float = 0.0
     phi: float = 0.0
+    cycles: int | None = None
 
     def __post_init__(self) -> None:
         _finite(self, "amplitude", "offset", "phi")
         positive(self, "f")
         non_negative(self, "t0")
+        if self.cycles is not None:
+            require(isinstance(self.cycles, int) and self.cycles >= 1, self, "cycles", "int >= 1")
 
     @property
     def t_end(self) -> float:
-        return self.t0 + 1.0 / self.f
+        """End of the last cycle (one period if endless)."""
+        return self.t0 + (self.cycles or 1) / self.f
 
     def sample(self, t: np.ndarray) -> Samples:
         w = 2.0 * math.pi * self.f
-        ph = w * np.maximum(t - self.t0, 0.0) + self.phi
-        on = t >= self.t0
+        tau = np.maximum(t - self.t0, 0.0)
+        if self.cycles is not None:
+            tau = np.minimum(tau, self.cycles / self.f)
+        ph = w * tau + self.phi
+        on = (t >= self.t0) & ((self.cycles is None) | (t < self.t_end))
         x = self.offset + self.amplitude * np.sin(ph)
         v = np.where(on, self.amplitude * w * np.cos(ph), 0.0)
         a = np.where(on, -self.amplitude * w * w * np.sin(ph), 0.0)

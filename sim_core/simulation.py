@@ -61,11 +61,14 @@ def parameter_names(axis: str) -> dict[str, tuple[float, str, str]]:
     return out
 
 
-def _set(obj: Any, path: tuple[str, ...], value: Any) -> Any:
-    if len(path) == 1:
-        return dataclasses.replace(obj, **{path[0]: value})
-    child = getattr(obj, path[0])
-    return dataclasses.replace(obj, **{path[0]: _set(child, path[1:], value)})
+def _apply(obj: Any, changes: dict[tuple[str, ...], Any]) -> Any:
+    """Replace nested fields; all changes to one record at once, so that rules between
+    fields (e.g. F_s >= F_c) are checked on the final values."""
+    direct = {p[0]: v for p, v in changes.items() if len(p) == 1}
+    for head in {p[0] for p in changes if len(p) > 1}:
+        sub = {p[1:]: v for p, v in changes.items() if len(p) > 1 and p[0] == head}
+        direct[head] = _apply(getattr(obj, head), sub)
+    return dataclasses.replace(obj, **direct)
 
 
 def _coerce(name: str, old: Any, value: float) -> Any:
@@ -83,6 +86,7 @@ def _coerce(name: str, old: Any, value: float) -> Any:
 def with_overrides(axis: Axis, overrides: Mapping[str, float]) -> Axis:
     """A copy of ``axis`` with parameters changed by flat name (validated again)."""
     leaves = _axis_leaves(axis)
+    changes: dict[tuple[str, ...], Any] = {}
     for name, value in overrides.items():
         if name not in leaves:
             raise ValueError(
@@ -90,8 +94,8 @@ def with_overrides(axis: Axis, overrides: Mapping[str, float]) -> Axis:
                 + ", ".join(sorted(leaves))
             )
         path, old, _ = leaves[name]
-        axis = _set(axis, path, _coerce(name, old, value))
-    return axis
+        changes[path] = _coerce(name, old, value)
+    return _apply(axis, changes) if changes else axis
 
 
 # ---- packing --------------------------------------------------------------------------------
@@ -403,7 +407,7 @@ def _scenario_profile(
         # one period from x0 up to the target and back: x0 + A (1 - cos) / 2, peak speed v
         half = 0.5 * (x1 - x0)
         f = min(v / (2.0 * math.pi * abs(half)), 5.0)
-        return Sine(half, f, x0 + half, t0, -0.5 * math.pi)
+        return Sine(half, f, x0 + half, t0, -0.5 * math.pi, cycles=1)
     return Triangle(x1 - x0, v, x0, 1, t0)
 
 

@@ -1,0 +1,85 @@
+"""Drive-train mechanics: two-mass resonances (eq. 3-65, 4-5), backlash, reductions."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from sim_core import GEISS_AXES, SolverConfig, Triangle, simulate, with_overrides
+from sim_core.analytic import two_mass_frequencies, velocity_loop_tf
+from sim_core.mechanics import four_mass, reduce_linear
+
+from ._helpers import frictionless
+
+
+def test_series_stiffness_and_damping_eq_3_65_3_66() -> None:
+    train = GEISS_AXES["X"].params.train
+    tm = reduce_linear(train, 27.3e-4)  # type: ignore[arg-type]
+    k = 1.0 / (1.0 / train.k_12 + 1.0 / train.k_S + 1.0 / train.k_Mn)  # type: ignore[union-attr]
+    assert tm.k == pytest.approx(k)
+    assert tm.k < min(train.k_12, train.k_S, train.k_Mn)  # type: ignore[union-attr]
+    assert tm.d == pytest.approx(2 * 0.05 * math.sqrt(tm.m_2 * tm.k))
+    fm = four_mass(train, 27.3e-4, J_S=0.0)  # type: ignore[arg-type]
+    # the four masses lumped either side of the screw spring give the two-mass model back
+    assert fm.m[0] + fm.m[1] + fm.m[2] == pytest.approx(tm.m_1, rel=1e-12)
+    assert fm.m[3] == pytest.approx(tm.m_2)
+
+
+@pytest.mark.parametrize("name", ["Y1", "B"])
+def test_resonance_from_sweep_matches_analytic(name: str) -> None:
+    # light damping (D = 0.005) so peak and dip stand out even when they are 2 % apart (B)
+    axis = frictionless(name, kv=0.0, K_i_w=0.0, f_lp=0.0, D=0.005)
+    axis = with_overrides(axis, {"K_p_w": 0.01 * axis.config.speed.K_p_w})
+    w_0, w_N, _ = two_mass_frequencies(axis.params.two_mass())
+    f_0, f_N = w_0 / (2 * math.pi), w_N / (2 * math.pi)
+    T, fs = 2.0, 8000.0
+    t = np.arange(int(T * fs) + 2) / fs
+    tau = 0.2 * axis.config.speed.tau_max * signal.chirp(t, 0.3 * f_N, T, 2.0 * f_0)
+    r = simulate(axis, _hold(), T, excitation=tau, solver=SolverConfig(T_rec=1 / fs))
+    f = np.fft.rfftfreq(r.t.size, 1 / fs)
+    # motor-speed FRF times j w: the rigid-body 1 / (J s) roll-off taken out
+    H = np.fft.rfft(r.w_M) / np.fft.rfft(r.tau_M) * f
+    band = (f > 0.5 * f_N) & (f < 1.8 * f_0)
+    f_peak = f[band][np.argmax(np.abs(H[band]))]
+    f_dip = f[band][np.argmin(np.abs(H[band]))]
+    assert f_peak == pytest.approx(f_0, rel=0.01)
+    assert f_dip == pytest.approx(f_N, rel=0.01)
+
+
+def _hold():
+    from sim_core import Step
+
+    return Step(0.0)
+
+
+def test_velocity_loop_tf_eq_4_6_against_direct_closure() -> None:
+    """eq. 4-6 equals K_p G / (1 + K_p G) with G the undamped two-mass motor-speed plant."""
+    tm = GEISS_AXES["Y1"].params.two_mass()
+    w_0, _, lam = two_mass_frequencies(tm)
+    J_1, J_2 = tm.J_1, tm.m_2 * tm.r**2
+    theta = J_1 + J_2
+    K_p = 5.0
+    num, den = velocity_loop_tf(K_p, theta, lam, w_0)
+    # G = (J_2 s^2 + k') / (s (J_1 J_2 s^2 + k' theta)), k' = k r^2 (torsional at the motor)
+    kt = tm.k * tm.r**2
+    G_num = np.array([J_2, 0.0, kt]) * K_p
+    G_den = np.array([J_1 * J_2, 0.0, kt * theta, 0.0])
+    cl_den = np.polyadd(G_den, G_num)
+    s = 1j * np.linspace(10.0, 3000.0, 50)
+    ref = np.polyval(G_num, s) / np.polyval(cl_den, s)
+    np.testing.assert_allclose(np.polyval(num, s) / np.polyval(den, s), ref, rtol=1e-9)
+    assert lam == pytest.approx(J_1 / theta)
+
+
+def test_backlash_dead_band_shows_on_reversal() -> None:
+    """Motor-side minus load-side position jumps by the play b when the motion reverses."""
+    b = 20e-6
+    axis = with_overrides(GEISS_AXES["X"], {"backlash": b})
+    r = simulate(axis, Triangle(0.01, 0.05, 0.0, 1, 0.01), 0.5)
+    gap = r.x_M - r.x_L
+    fwd = gap[(r.t > 0.1) & (r.t < 0.2)]
+    back = gap[(r.t > 0.3) & (r.t < 0.4)]
+    assert np.mean(fwd) - np.mean(back) == pytest.approx(b, rel=0.1)
