@@ -10,7 +10,7 @@ signals. Times are in s from the start of the recording, values in SI units
 from __future__ import annotations
 
 import enum
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from datetime import datetime
 
@@ -192,13 +192,3 @@ class Trace:
         """The first signal of a kind (and axis), or None."""
         found = self.select(kind, axis)
         return found[0] if found else None
-
-
-def uniform_time(n: int, interval: float, t0: float = 0.0) -> FloatArray:
-    """Sample times ``t0 + k * interval`` for k = 0..n-1, s."""
-    return t0 + interval * np.arange(n, dtype=np.float64)
-
-
-def signal_ids(signals: Sequence[TraceSignal]) -> list[str]:
-    """Ids of the signals, in order (convenience for messages and tests)."""
-    return [s.id for s in signals]
