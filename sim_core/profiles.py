@@ -156,14 +156,44 @@ class Trapezoid:
         done = (t < self.t0) | (t >= self.t_end)
         return self.x0 + s * x, np.where(done, 0.0, s * vel), np.where(done, 0.0, s * acc)
 
+    def integral(self, t: np.ndarray) -> np.ndarray:
+        """``int_{t0}^{t} (x - x0) dt`` in closed form (m s | rad s), for window averages."""
+        t_acc, t_c, v_p = _trapezoid(self.target - self.x0, self.v_max, self.a_max)
+        s = math.copysign(1.0, self.target - self.x0)
+        a = self.a_max
+        t2, t3 = t_acc + t_c, 2.0 * t_acc + t_c
+        x1 = 0.5 * a * t_acc**2
+        x2 = x1 + v_p * t_c
+        X1 = a * t_acc**3 / 6.0
+        X2 = X1 + x1 * t_c + 0.5 * v_p * t_c**2
+        X3 = X2 + x2 * t_acc + 0.5 * v_p * t_acc**2 - a * t_acc**3 / 6.0
+        d = x2 + v_p * t_acc - 0.5 * a * t_acc**2
+        tau = np.maximum(np.asarray(t, dtype=float) - self.t0, 0.0)
+        u2, u3 = tau - t_acc, tau - t2
+        X = np.where(
+            tau < t_acc,
+            a * tau**3 / 6.0,
+            np.where(
+                tau < t2,
+                X1 + x1 * u2 + 0.5 * v_p * u2**2,
+                np.where(
+                    tau < t3,
+                    X2 + x2 * u3 + 0.5 * v_p * u3**2 - a * u3**3 / 6.0,
+                    X3 + d * (tau - t3),
+                ),
+            ),
+        )
+        return s * X
+
 
 @dataclass(frozen=True)
 class JerkLimited:
     """Rest-to-rest move with limited velocity, acceleration and jerk.
 
-    Built as the trapezoid's velocity averaged over a window ``T_j = a_max / j_max``, which
-    makes the acceleration a trapezoid with jerk ``j_max`` (exact for the 7-segment profile
-    whenever the trapezoid reaches ``a_max`` for at least ``T_j``).
+    Built as the trapezoid averaged over a sliding window ``T_j = a_max / j_max`` (in closed
+    form): the acceleration becomes a trapezoid with jerk ``j_max``, i.e. the 7-segment
+    profile whenever the trapezoid holds ``a_max`` for at least ``T_j``; the move takes ``T_j``
+    longer than the trapezoid.
     """
 
     target: float
@@ -189,17 +219,13 @@ class JerkLimited:
 
     def sample(self, t: np.ndarray) -> Samples:
         base = Trapezoid(self.target, self.v_max, self.a_max, self.x0, self.t0)
-        # position of the jerk-limited move = window average of the trapezoid position
-        n = 64
-        off = (np.arange(n) + 0.5) / n * self.T_j
-        tt = np.asarray(t, dtype=float)[..., None] - off
-        x, v, a = base.sample(tt.ravel())
-        shape = (*np.shape(t), n)
-        return (
-            x.reshape(shape).mean(-1),
-            v.reshape(shape).mean(-1),
-            a.reshape(shape).mean(-1),
-        )
+        t = np.asarray(t, dtype=float)
+        T_j = self.T_j
+        X_now, X_then = base.integral(t), base.integral(t - T_j)
+        x_now, v_now, _ = base.sample(t)
+        x_then, v_then, _ = base.sample(t - T_j)
+        x = self.x0 + (X_now - X_then) / T_j
+        return x, (x_now - x_then) / T_j, (v_now - v_then) / T_j
 
 
 @dataclass(frozen=True)
