@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from backend.ingest.csv_trace import parse_csv_trace
 from backend.ingest.sinumerik import parse_sinumerik
 from backend.ingest.sinumerik_writer import sinumerik_signal, write_sinumerik
 from backend.ingest.trace import TraceSignal
@@ -164,6 +165,19 @@ def main() -> None:
         )
         print(
             f"peak heap, naive     : {mem_naive / 1e6:8.1f} MB  ({mem_naive / n_bytes:.2f}x file)"
+        )
+
+        # For reference: the generic CSV import on the servo-rate signals of the same trace.
+        servo = [s for s in trace if s.interval == T_SERVO]
+        csv_path = Path(tmp) / "bench_trace.csv"
+        table = np.column_stack([servo[0].time] + [s.value for s in servo])
+        header = ";".join(["time"] + [s.id for s in servo])
+        np.savetxt(csv_path, table, delimiter=";", header=header, comments="", fmt="%.9g")
+        csv_mb = csv_path.stat().st_size / 1e6
+        t_csv = timed(lambda: parse_csv_trace(csv_path), max(1, args.repeats // 2))
+        print(
+            f"parse_csv_trace      : {t_csv * 1e3:8.1f} ms  {t_csv * 1e3 / csv_mb:6.1f} ms/MB "
+            f"({csv_mb:.1f} MB CSV)"
         )
 
     result = f"RESULT parse_ms_per_mb={t_ours * 1e3 / mb:.1f}"

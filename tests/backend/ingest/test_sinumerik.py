@@ -487,3 +487,16 @@ def test_forged_counts_and_intervals_are_refused(tmp_path):
     _fails(_write(tmp_path, text), 422, "f6", "interval", "outside")
     text = SAMPLE_TEXT.replace('<rec time="2.998000"', '<rec time="1e300"', 1)
     _fails(_write(tmp_path, text), 422, "f2", "samples")
+
+
+def test_trace_signal_validates_its_arrays(sample):
+    from dataclasses import replace
+
+    sig = sample.by_id("f1")
+    with pytest.raises(ValueError, match="equal length"):
+        replace(sig, value=sig.value[:-1])
+    with pytest.raises(ValueError, match="interval"):
+        replace(sig, interval=0.0)
+    with pytest.raises(KeyError):
+        sample.by_id("f99")
+    assert [s.id for s in sample.select(SignalKind.POSITION_ACTUAL_1)] == ["f2", "f6"]
