@@ -52,7 +52,7 @@ HEAD_BYTES = 64 * 1024
 """How much of the file :func:`is_sinumerik_trace` and the version check look at."""
 
 MIN_INTERVAL = 1e-6
-"""Shortest sampling interval accepted, s (the fastest drive cycles are 31.25 us)."""
+"""Shortest sampling interval accepted, s (drive current-control cycles are tens of us)."""
 MAX_INTERVAL = 3600.0
 """Longest sampling interval accepted, s."""
 MAX_SAMPLES = 20_000_000
