@@ -107,7 +107,8 @@ def write_sinumerik(
         interval in s)}`` (linear axes, first sample at 0 s). Ids are renumbered f1..fN
         in the given order.
     start_time
-        Wall-clock start written to the frame header (default: the trace's, else now).
+        Wall-clock start written to the frame header (default: the trace's, else now);
+        a naive datetime is taken as UTC.
     decimals
         Digits after the point for values and times, as the controller writes them (6);
         None writes values with full float precision (``repr``).
@@ -137,7 +138,11 @@ def write_sinumerik(
         raise ValueError("write_sinumerik needs at least one signal")
     if start_time is None:
         start_time = trace.start_time if isinstance(trace, Trace) else None
-    start_time = (start_time or datetime.now(UTC)).astimezone(UTC)
+    start_time = start_time or datetime.now(UTC)
+    # A naive time is taken as UTC (not as the server's local time).
+    start_time = (
+        start_time.replace(tzinfo=UTC) if start_time.tzinfo is None else start_time
+    ).astimezone(UTC)
     text = "".join(_document(signals, start_time, version, decimals, domain)).encode("utf-8")
     if isinstance(dest, str | os.PathLike):
         with open(dest, "wb") as f:

@@ -161,3 +161,19 @@ def test_plain_arrays_mapping():
     assert (sig.kind, sig.axis, sig.unit) == (SignalKind.POSITION_ACTUAL_1, 3, "m")
     np.testing.assert_allclose(sig.time, [0.0, 0.004, 0.008])
     np.testing.assert_allclose(sig.value, [0.0, 0.002, 0.002])
+
+
+def test_start_time_naive_is_utc_and_milliseconds_kept():
+    from datetime import timedelta, timezone
+
+    sig = sinumerik_signal("/Nck/!SEMA/measPos1 [u1, 1]", [0.0], 0.004)
+    for given_time in (
+        datetime(2026, 5, 6, 7, 8, 9, 123456),
+        datetime(2026, 5, 6, 9, 8, 9, 123456, tzinfo=timezone(timedelta(hours=2))),
+    ):
+        buf = io.BytesIO()
+        write_sinumerik(buf, [sig], start_time=given_time)
+        assert 'startTime="2026-05-06T07:08:09.123Z"' in buf.getvalue().decode()
+        assert parse_sinumerik(buf.getvalue()).start_time == datetime(
+            2026, 5, 6, 7, 8, 9, 123000, tzinfo=UTC
+        )
