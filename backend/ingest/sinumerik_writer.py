@@ -7,7 +7,6 @@ left out, and signals of different intervals share one frame, as the controller 
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Mapping, Sequence
 from datetime import UTC, datetime
@@ -17,7 +16,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 import numpy.typing as npt
 
-from backend.ingest.sinumerik import Quantity, split_name, variable_info
+from backend.ingest.sinumerik import Quantity, UnitRule, split_name, variable_info
 from backend.ingest.trace import Trace, TraceSignal
 
 DEFAULT_VERSION = "01.00.03.02"
@@ -27,13 +26,14 @@ _UNITS_TYPE = {
     Quantity.VELOCITY: "velo",
     Quantity.CURRENT: "current",
 }
-# Scale SI -> file unit, keyed on the file unit a signal carries.
-_FROM_SI = {
-    "mm": 1e3,
-    "deg": 180.0 / math.pi,
-    "mm/min": 60e3,
-    "deg/min": 60.0 * 180.0 / math.pi,
-    "rpm": 60.0 / (2.0 * math.pi),
+# For variables not in the parser's table, the unitsType that makes the parser give the
+# signal's SI unit back.
+_UNITS_TYPE_OF_SI = {
+    "m": "posn",
+    "rad": "posn",
+    "m/s": "velo",
+    "rad/s": "velo",
+    "A": "current",
 }
 _ROTARY_UNITS = ("rad", "rad/s")
 
@@ -152,9 +152,19 @@ def write_sinumerik(
     return len(text)
 
 
+def _file_rule(sig: TraceSignal) -> tuple[str, UnitRule]:
+    """The unitsType to write and the unit rule the parser will apply to this signal.
+
+    Writing is the parser's inverse: known variables take the table's unit; others get
+    the unitsType of their SI unit (m -> posn ...), or "none" and are written in SI.
+    """
+    units_type = _UNITS_TYPE_OF_SI.get(sig.unit, "none")
+    info = variable_info(sig.name, units_type, rotary=sig.unit in _ROTARY_UNITS)
+    return _UNITS_TYPE.get(info.quantity, "none"), info.rule
+
+
 def _signal_attrs(sig: TraceSignal, key: str, domain: str) -> str:
-    info = variable_info(sig.name, rotary=sig.unit in _ROTARY_UNITS)
-    units_type = _UNITS_TYPE.get(info.quantity, "none")
+    units_type = _file_rule(sig)[0]
     data_type = sig.data_type or "double"
     return (
         f'key={quoteattr(key)} event="255" unitsType="{units_type}" name={quoteattr(sig.name)} '
@@ -170,8 +180,8 @@ def _seconds(x: float) -> str:
 
 
 def _file_values(sig: TraceSignal) -> np.ndarray:
-    scale = _FROM_SI.get(sig.file_unit, 1.0)
-    return sig.value * scale if scale != 1.0 else sig.value
+    scale = _file_rule(sig)[1].scale
+    return sig.value / scale if scale != 1.0 else sig.value
 
 
 _INTEGER_TYPES = frozenset(

@@ -177,3 +177,15 @@ def test_start_time_naive_is_utc_and_milliseconds_kept():
         assert parse_sinumerik(buf.getvalue()).start_time == datetime(
             2026, 5, 6, 7, 8, 9, 123000, tzinfo=UTC
         )
+
+
+def test_csv_trace_written_as_sinumerik_keeps_si_values():
+    from backend.ingest.csv_trace import parse_csv_trace
+
+    csv = b"time;x;iq;force\n0;1.5;0.1;10\n0.002;1.5;0.2;11\n0.004;2.5;0.2;12\n"
+    trace = parse_csv_trace(csv, units={"x": "mm", "iq": "A", "force": "kN"})
+    _, again = _roundtrip(trace, decimals=None)
+    for a, b in zip(trace, again, strict=True):
+        np.testing.assert_allclose(b.value, a.value, rtol=1e-14)
+        np.testing.assert_allclose(b.time, a.time, atol=1e-12)
+    assert [s.unit for s in again] == ["m", "A", ""]  # no unitsType for force: SI, unlabeled
