@@ -248,6 +248,13 @@ def _document(
         t = np.rint(sig.time * 1e9).astype(np.int64)
         if np.any(np.diff(t) <= 0):
             raise ValueError(f"signal {sig.name}: times must increase")
+        # The format has one interval per signal: the parser rebuilds t0 + k * interval.
+        drift = np.abs(sig.time - sig.time[0] - sig.interval * np.arange(len(sig))).max()
+        if drift > 0.25 * sig.interval:
+            raise ValueError(
+                f"signal {sig.name}: not sampled every {sig.interval:g} s "
+                f"(times stray up to {drift:g} s from that grid)"
+            )
         ticks.append(t)
     grid = np.unique(np.concatenate(ticks))
     rows: list[list[str]] = [[] for _ in range(grid.size)]

@@ -189,3 +189,11 @@ def test_csv_trace_written_as_sinumerik_keeps_si_values():
         np.testing.assert_allclose(b.value, a.value, rtol=1e-14)
         np.testing.assert_allclose(b.time, a.time, atol=1e-12)
     assert [s.unit for s in again] == ["m", "A", ""]  # no unitsType for force: SI, unlabeled
+
+
+def test_writer_refuses_non_uniform_sampling():
+    from dataclasses import replace
+
+    sig = sinumerik_signal("/Nck/!SEMA/measPos1 [u1, 1]", [0.0, 1.0, 2.0], 0.002)
+    with pytest.raises(ValueError, match=r"not sampled every 0\.002 s"):
+        write_sinumerik(io.BytesIO(), [replace(sig, time=np.array([0.0, 0.002, 0.01]))])
