@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit
 
 from .control import pi_step
-from .friction import stribeck_secant
+from .friction import gms_step, stribeck_secant
 from .pmsm import field_weakening_i_d, torque
 from .transforms import abc_to_dq, dq_to_abc
 
@@ -99,6 +99,10 @@ class AxisArrays(NamedTuple):
     ff_v: np.ndarray
     ff_t: np.ndarray
     J_eq: np.ndarray
+    gms_n: np.ndarray  # int64: Maxwell-slip elements, 0 = Stribeck
+    gms_k: np.ndarray  # (n, GMS_MAX) element stiffnesses
+    gms_alpha: np.ndarray  # (n, GMS_MAX) element shares of s(v)
+    gms_C: np.ndarray
 
 
 class SolverArrays(NamedTuple):
@@ -216,6 +220,8 @@ def run(
     E_cu = np.zeros(n)
     E_loss = np.zeros(n)
     E_ext = np.zeros(n)
+    gF = np.zeros(P.gms_k.shape)
+    gstick = np.ones(P.gms_k.shape)
     status = np.zeros(4, dtype=np.int64)
     n_rec = out.shape[0]
     rec = 0
@@ -354,31 +360,67 @@ def run(
                 v_old = v[a]
                 T_b = P.T_f[a] + P.k_Td[a] * abs(F_k[a])  # eq. 3-50
                 c_M = stribeck_secant(w_old, T_b, T_b, 1.0, 1.0, P.B_M[a], P.w_eps[a])
+                n_g = P.gms_n[a]
+                if n_g > 0:
+                    # GMS: element forces from the last step act explicitly, viscous implicitly
+                    F_g = 0.0
+                    for i in range(n_g):
+                        F_g += gF[a, i]
                 if P.rigid[a] > 0.0:
                     # one body: load friction and forces reflected to the motor shaft
                     J = P.J_1[a] + P.m_2[a] * r * r
-                    c_L = stribeck_secant(
-                        r * w_old,
-                        P.F_c[a],
-                        P.F_s[a],
-                        P.v_s[a],
-                        P.delta[a],
-                        P.sigma[a],
-                        P.v_eps[a],
-                    )
-                    drive = tau[a] - tau_L - r * (F_L + F_cp[a])
+                    if n_g > 0:
+                        c_L = P.sigma[a]
+                    else:
+                        F_g = 0.0
+                        c_L = stribeck_secant(
+                            r * w_old,
+                            P.F_c[a],
+                            P.F_s[a],
+                            P.v_s[a],
+                            P.delta[a],
+                            P.sigma[a],
+                            P.v_eps[a],
+                        )
+                    drive = tau[a] - tau_L - r * (F_L + F_cp[a] + F_g)
                     w[a] = (w_old + h / J * drive) / (1.0 + h * (c_M + c_L * r * r) / J)
                     v[a] = r * w[a]
                 else:
                     J = P.J_1[a]
                     w[a] = (w_old + h / J * (tau[a] - tau_L - r * F_k[a])) / (1.0 + h * c_M / J)
                     m = P.m_2[a]
-                    c_L = stribeck_secant(
-                        v_old, P.F_c[a], P.F_s[a], P.v_s[a], P.delta[a], P.sigma[a], P.v_eps[a]
+                    if n_g > 0:
+                        c_L = P.sigma[a]
+                    else:
+                        F_g = 0.0
+                        c_L = stribeck_secant(
+                            v_old,
+                            P.F_c[a],
+                            P.F_s[a],
+                            P.v_s[a],
+                            P.delta[a],
+                            P.sigma[a],
+                            P.v_eps[a],
+                        )
+                    v[a] = (v_old + h / m * (F_k[a] - F_L - F_cp[a] - F_g)) / (1.0 + h * c_L / m)
+                if n_g > 0:
+                    s_v = P.F_c[a] + (P.F_s[a] - P.F_c[a]) * math.exp(
+                        -((abs(v[a]) / P.v_s[a]) ** P.delta[a])
                     )
-                    v[a] = (v_old + h / m * (F_k[a] - F_L - F_cp[a])) / (1.0 + h * c_L / m)
+                    gms_step(
+                        gF[a],
+                        gstick[a],
+                        P.gms_k[a],
+                        P.gms_alpha[a],
+                        n_g,
+                        v[a],
+                        v_old,
+                        s_v,
+                        P.gms_C[a],
+                        h,
+                    )
                 tf[a] = c_M * w[a]
-                Ff[a] = c_L * v[a]
+                Ff[a] = c_L * v[a] + F_g
                 # energy bookkeeping with the mid-step speeds the semi-implicit step implies
                 w_m = 0.5 * (w[a] + w_old)
                 v_m = 0.5 * (v[a] + v_old)
@@ -459,5 +501,8 @@ def run(
                     + e_c
                     + 0.75 * (P.L_d[a] * i_d[a] ** 2 + P.L_q[a] * i_q[a] ** 2)
                 )
+                for i in range(P.gms_n[a]):
+                    # elastic energy held in the sticking Maxwell-slip elements
+                    o[22] += 0.5 * gF[a, i] ** 2 / P.gms_k[a, i]
             rec += 1
     return status

@@ -1,4 +1,5 @@
-"""Friction laws: Stribeck (eq. 3-77), guideway (eq. 3-69..3-73), bearing (eq. 3-50).
+"""Friction laws: Stribeck (eq. 3-77), Generalized Maxwell-Slip (eq. 3-75/3-76), guideway
+(eq. 3-69..3-73), bearing (eq. 3-50).
 
 Each friction force is applied in the kernel through its secant ``c(v) = F(v) / v >= 0`` and
 integrated implicitly, so a stiff Coulomb law neither chatters nor destabilises the step;
@@ -10,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 from numba import njit
 
 from ._fields import non_negative, param, positive, require
@@ -30,6 +32,81 @@ class StribeckParams:
         non_negative(self, "F_c", "sigma")
         positive(self, "v_s", "delta", "v_eps")
         require(self.F_s >= self.F_c, self, "F_s", f">= F_c = {self.F_c}")
+
+
+GMS_MAX = 8
+"""Most Maxwell-slip elements per axis."""
+
+
+@dataclass(frozen=True)
+class GMSParams:
+    """Generalized Maxwell-Slip friction at the load (Al-Bender 2005; eq. 3-75/3-76).
+
+    ``n_gms`` elements with equal shares ``alpha_i = 1 / n_gms`` of the Stribeck curve
+    ``s(v)`` (eq. 3-77 without its viscous term); element i breaks away after a pre-sliding
+    displacement ``i x_pre / n_gms`` (so ``k_i = alpha_i F_s n_gms / (i x_pre)``), which
+    gives the hysteresis with non-local memory. 0 elements = plain Stribeck.
+    """
+
+    n_gms: int = param("-", "number of Maxwell-slip elements, 0 = Stribeck model only", 0)
+    x_pre: float = param(
+        "m | rad", "pre-sliding displacement of the stiffest-to-slip element", 2e-6
+    )
+    C_gms: float = param("1/s", "sliding attraction rate, C / s(v) of eq. 3-76", 2000.0)
+
+    def __post_init__(self) -> None:
+        ok = isinstance(self.n_gms, int) and 0 <= self.n_gms <= GMS_MAX
+        require(ok, self, "n_gms", f"an integer in 0..{GMS_MAX}")
+        positive(self, "x_pre", "C_gms")
+
+    def elements(self, F_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Element stiffnesses ``k_i`` and shares ``alpha_i`` (length ``GMS_MAX``, zero-padded)."""
+        k = np.zeros(GMS_MAX)
+        alpha = np.zeros(GMS_MAX)
+        n = self.n_gms
+        for i in range(n):
+            alpha[i] = 1.0 / n
+            k[i] = alpha[i] * max(F_s, 1e-12) * n / ((i + 1) * self.x_pre)
+        return k, alpha
+
+
+@njit(cache=True)
+def gms_step(
+    F: np.ndarray,
+    stick: np.ndarray,
+    k: np.ndarray,
+    alpha: np.ndarray,
+    n_el: int,
+    v: float,
+    v_old: float,
+    s_v: float,
+    C: float,
+    h: float,
+) -> float:
+    """Advance the Maxwell-slip elements over ``h`` with the new speed ``v``; return the sum.
+
+    Sticking (eq. 3-75): ``dF_i/dt = k_i v`` until ``|F_i|`` reaches ``alpha_i s(v)``;
+    slipping (eq. 3-76): ``dF_i/dt = C (alpha_i s(v) sign(v) - F_i)`` (implicit), back to
+    sticking when the motion reverses.
+    """
+    total = 0.0
+    sgn = 1.0 if v >= 0.0 else -1.0
+    for i in range(n_el):
+        lim = alpha[i] * s_v
+        if stick[i] > 0.0:
+            F[i] += h * k[i] * v
+            if abs(F[i]) >= lim:
+                F[i] = lim if F[i] > 0.0 else -lim
+                stick[i] = 0.0
+        elif v * v_old <= 0.0:
+            stick[i] = 1.0
+            F[i] += h * k[i] * v
+            if abs(F[i]) > lim:
+                F[i] = lim if F[i] > 0.0 else -lim
+        else:
+            F[i] = (F[i] + h * C * lim * sgn) / (1.0 + h * C)
+        total += F[i]
+    return total
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,7 @@ from .control import (
     SpeedControlConfig,
     kv_from_siemens,
 )
-from .friction import BearingParams, GuidewayParams, StribeckParams
+from .friction import BearingParams, GMSParams, GuidewayParams, StribeckParams
 from .mechanics import (
     LinearTrainParams,
     RotaryTrainParams,
@@ -71,6 +71,7 @@ class AxisParams:
     bearing: BearingParams
     guideway: GuidewayParams | None
     encoder: EncoderParams
+    gms: GMSParams = dataclasses.field(default_factory=GMSParams)  # n_gms = 0: Stribeck only
 
     def two_mass(self) -> TwoMass:
         """The reduced two-mass model the kernel integrates (eq. 3-65/3-66)."""

@@ -110,7 +110,7 @@ def _pack_axes(
 ) -> _kernel.AxisArrays:
     names = [a.name for a in axes]
     n = len(axes)
-    cols: dict[str, list[float]] = {f: [] for f in _kernel.AxisArrays._fields}
+    cols: dict[str, list[Any]] = {f: [] for f in _kernel.AxisArrays._fields}
     for ax in axes:
         P = ax.params
         m = P.motor
@@ -166,9 +166,14 @@ def _pack_axes(
             "ff_v": float(ax.config.position.speed_feedforward),
             "ff_t": float(ax.config.position.torque_feedforward),
             "J_eq": tm.J_1 + tm.m_2 * tm.r**2,
+            "gms_n": float(P.gms.n_gms),
+            "gms_C": P.gms.C_gms,
         }
         for key, val in row.items():
             cols[key].append(val)
+        k_g, alpha_g = P.gms.elements(fr.F_s + F_0)
+        cols["gms_k"].append(k_g)
+        cols["gms_alpha"].append(alpha_g)
     cols["pos_src"] = list(range(n))
     if gantry is not None:
         mi, si = names.index(gantry_pair[0]), names.index(gantry_pair[1])
@@ -181,7 +186,7 @@ def _pack_axes(
         cols["pos_src"][si] = mi  # master scale closes both position loops
     arrays = {}
     for key, vals in cols.items():
-        dtype = np.int64 if key in ("pos_src", "partner") else np.float64
+        dtype = np.int64 if key in ("pos_src", "partner", "gms_n") else np.float64
         arrays[key] = np.asarray(vals, dtype=dtype)
     return _kernel.AxisArrays(**arrays)
 
