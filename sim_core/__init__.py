@@ -28,8 +28,21 @@ F_f        load-side friction force                    N
 kv         position-loop gain                          1/s
 T_c        current-control period                      s
 =========  ==========================================  ==============
+
+Acoustic-emission symbols (:mod:`sim_core.ae`; EN 1330-9 hit terms):
+
+=========  ==========================================  ==============
+x, y       raw / band-passed AE record                 V
+fs         sample rate                                 Hz
+threshold  hit threshold (dB_AE = 20 log10(V / 1 uV))  V
+hdt_s      hit-definition time                         s
+hlt_s      hit-lockout time                            s
+energy     integral of x^2 (Vallen eu = 1e-14 V^2 s)   V^2 s
+=========  ==========================================  ==============
 """
 
+from . import ae
+from .ae import AEFeatures, compute_features
 from .analytic import (
     kv_bound,
     position_loop_tf,
@@ -64,6 +77,7 @@ __all__: list[str] = [
     # drive model (sim_core.simulation, .machines, .profiles, .analytic)
     "GEISS_AXES",
     "GEISS_GANTRY",
+    "AEFeatures",  # acoustic emission: sim_core.ae (its full list is sim_core.ae.__all__)
     "Axis",
     "AxisConfig",
     "AxisParams",
@@ -83,6 +97,8 @@ __all__: list[str] = [
     "Step",
     "Trapezoid",
     "Triangle",
+    "ae",
+    "compute_features",
     "kv_bound",
     "kv_from_siemens",
     "kv_to_siemens",

@@ -6,7 +6,7 @@ dB_AE (re 1 uV) and Vallen eu (1e-14 V^2 s) only in names that say so.
 """
 
 from sim_core.ae.envelope import envelope, envelope_peaks
-from sim_core.ae.features import UNITS, AEFeatures, compute_features, warm_up
+from sim_core.ae.features import UNITS, AEFeatures, compute_features, compute_features_many, warm_up
 from sim_core.ae.filters import (
     BAND_HZ,
     NYQUIST_FRACTION,
@@ -73,6 +73,7 @@ __all__ = [
     "bandpass",
     "butter_sos",
     "compute_features",
+    "compute_features_many",
     "counts",
     "detect_hits",
     "effective_band",

@@ -38,27 +38,22 @@ def moments_pass(y, yh, mu, w):
         window (V) and ``sqrt(y^2 + yh^2)`` (V).
     """
     n = y.size
-    want_env = yh.size == n
-    env = np.empty(n if want_env else 0, dtype=y.dtype)
     n_full = n // w
     rest = n - n_full * w
-    keep_rest = rest >= (w + 1) // 2 or n_full == 0
-    rms_win = np.empty(n_full + (1 if keep_rest and rest > 0 else 0), dtype=np.float64)
+    keep_rest = rest > 0 and (rest >= (w + 1) // 2 or n_full == 0)
+    rms_win = np.empty(n_full + (1 if keep_rest else 0), dtype=np.float64)
+    # three loops, each simple enough for LLVM to vectorise (the sums need "reassoc")
     sum_sq = 0.0
     sum_abs = 0.0
     s2 = 0.0
     s3 = 0.0
     s4 = 0.0
-    y_max = -np.inf
-    y_min = np.inf
-    max_step = 0.0
-    prev = float(y[0])
-    for k in range(rms_win.size):
+    for k in range(n_full + 1):
         lo = k * w
         hi = min(lo + w, n)
         win_sq = 0.0
         for i in range(lo, hi):
-            v = float(y[i])
+            v = np.float64(y[i])
             win_sq += v * v
             sum_abs += abs(v)
             d = v - mu
@@ -66,33 +61,33 @@ def moments_pass(y, yh, mu, w):
             s2 += d2
             s3 += d2 * d
             s4 += d2 * d2
-            y_max = max(y_max, v)
-            y_min = min(y_min, v)
-            max_step = max(max_step, abs(v - prev))
-            prev = v
-            if want_env:
-                h = float(yh[i])
-                env[i] = np.sqrt(v * v + h * h)
         sum_sq += win_sq
-        rms_win[k] = np.sqrt(win_sq / (hi - lo))
-    # samples of a dropped short last window still count for the record statistics
-    for i in range(rms_win.size * w, n):
-        v = float(y[i])
-        sum_sq += v * v
-        sum_abs += abs(v)
-        d = v - mu
-        d2 = d * d
-        s2 += d2
-        s3 += d2 * d
-        s4 += d2 * d2
-        y_max = max(y_max, v)
-        y_min = min(y_min, v)
-        max_step = max(max_step, abs(v - prev))
-        prev = v
-        if want_env:
-            h = float(yh[i])
-            env[i] = np.sqrt(v * v + h * h)
-    return sum_sq, sum_abs, s2 / n, s3 / n, s4 / n, y_max, y_min, max_step, rms_win, env
+        if k < rms_win.size:
+            rms_win[k] = np.sqrt(win_sq / (hi - lo))
+    y_max = y[0]
+    y_min = y[0]
+    max_step = y.dtype.type(0.0)
+    for i in range(1, n):
+        v = y[i]
+        y_max = v if v > y_max else y_max
+        y_min = v if v < y_min else y_min
+        step = abs(v - y[i - 1])
+        max_step = step if step > max_step else max_step
+    env = np.empty(n if yh.size == n else 0, dtype=y.dtype)
+    for i in range(env.size):
+        env[i] = np.sqrt(y[i] * y[i] + yh[i] * yh[i])
+    return (
+        sum_sq,
+        sum_abs,
+        s2 / n,
+        s3 / n,
+        s4 / n,
+        float(y_max),
+        float(y_min),
+        float(max_step),
+        rms_win,
+        env,
+    )
 
 
 @njit(cache=True)

@@ -7,12 +7,13 @@ and :mod:`~sim_core.ae.envelope` on ``bandpass(x, method="fft")``; the tests hol
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from functools import lru_cache
 from typing import Any, NamedTuple
 
 import numpy as np
 import scipy.fft
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike, DTypeLike, NDArray
 
 from sim_core.ae import _kernels
 from sim_core.ae.filters import BAND_HZ, ORDER, effective_band, zero_phase_gain
@@ -45,11 +46,15 @@ UNITS = {
     "band_energies": "V^2 s",
     "threshold": "V",
     "envelope": "V",
+    "envelope_step": "samples",
 }
 
 
 class AEFeatures(NamedTuple):
-    """Features of one record; statistics are of the band-passed record."""
+    """Features of one record; statistics are of the band-passed record.
+
+    ``envelope[m]`` is the envelope at sample ``m * envelope_step``.
+    """
 
     fs: float
     n_samples: int
@@ -76,12 +81,33 @@ class AEFeatures(NamedTuple):
     threshold: float | None
     hits: Hits
     envelope: NDArray[np.floating] | None
+    envelope_step: int
     filtered: NDArray[np.floating] | None
 
     def scalars(self) -> dict[str, Any]:
         """The scalar features as a plain dict (JSON-ready; arrays and hits left out)."""
         skip = {"rms_windows", "band_edges_hz", "band_energies", "hits", "envelope", "filtered"}
         return {k: v for k, v in self._asdict().items() if k not in skip}
+
+    def to_dict(self, *, arrays: bool = False) -> dict[str, Any]:
+        """JSON-ready dict: the scalars, ``bands`` and ``hits``; ``arrays`` adds the series.
+
+        ``bands`` is a list of ``{"low_hz", "high_hz", "energy"}`` (V^2 s), ``hits`` the
+        rows of :meth:`Hits.as_rows`; with ``arrays=True`` also ``rms_windows`` (V) and
+        ``envelope`` (V, every ``envelope_step``-th sample) as lists.
+        """
+        out = self.scalars()
+        out["band_hz"] = list(self.band_hz)
+        edges = self.band_edges_hz.tolist()
+        out["bands"] = [
+            {"low_hz": lo, "high_hz": hi, "energy": float(e)}
+            for lo, hi, e in zip(edges[:-1], edges[1:], self.band_energies, strict=True)
+        ]
+        out["hits"] = self.hits.as_rows()
+        if arrays:
+            out["rms_windows"] = self.rms_windows.tolist()
+            out["envelope"] = None if self.envelope is None else self.envelope.tolist()
+        return out
 
 
 @lru_cache(maxsize=64)
@@ -112,14 +138,21 @@ def compute_features(
     window_s: float = 10e-3,
     band_width_hz: float = BAND_WIDTH_HZ,
     keep_envelope: bool = True,
+    envelope_step: int = 1,
     keep_filtered: bool = False,
+    work_dtype: DTypeLike = np.float32,
 ) -> AEFeatures:
     """Band-pass, envelope, statistics, windowed RMS, band energies and hits of a record.
+
+    The record is transformed once (``rfft``); the band energies come from that spectrum,
+    the band-passed record from multiplying it by the zero-phase gain ``|H(f)|^2`` and
+    transforming back, the envelope from the analytic signal of the same spectrum; numba
+    passes then sum the statistics and find the hits.
 
     Parameters
     ----------
     x
-        Samples, V (float32 stays float32 through the FFTs, anything else is float64).
+        Samples, V.
     fs
         Sample rate, Hz.
     band_hz
@@ -136,8 +169,18 @@ def compute_features(
         RMS window, s (10 ms, thesis sec. 7.1.3.2).
     band_width_hz
         Width of the energy bands, Hz; the bands are of the raw record, mean removed.
-    keep_envelope, keep_filtered
-        Return the envelope / band-passed record (else ``None``).
+    keep_envelope
+        Compute and return the envelope (else ``None``, and one inverse FFT less).
+    envelope_step
+        Envelope at every ``envelope_step``-th sample (its values there are exact: the
+        spectrum is folded to ``n / step`` bins before the inverse FFT, which samples the
+        analytic signal without aliasing); 1 is full rate, 8 costs a quarter as much.
+    keep_filtered
+        Return the band-passed record (else ``None``).
+    work_dtype
+        Precision of the FFTs and of the returned arrays. float32 by default: AE digitisers
+        have 12-16 bits, and float32 rounding (2^-24 relative) lies 48 dB below a 16-bit
+        LSB; every sum is accumulated in float64. ``np.float64`` halves the speed.
 
     Returns
     -------
@@ -147,32 +190,47 @@ def compute_features(
     a = np.asarray(x)
     if a.ndim != 1 or a.size < 2:
         raise ValueError(f"x must be a 1-D record of >= 2 samples, got shape {a.shape}")
-    if a.dtype != np.float32:
-        a = a.astype(np.float64, copy=False)
+    if envelope_step < 1:
+        raise ValueError(f"envelope_step must be >= 1, got {envelope_step}")
+    dtype = np.dtype(work_dtype)
+    if dtype not in (np.float32, np.float64):
+        raise ValueError(f"work_dtype must be float32 or float64, got {dtype}")
+    a = a.astype(dtype, copy=False)
     n = a.size
     lo, hi = effective_band(fs, *band_hz)
     offset = float(np.mean(a, dtype=np.float64))
     nf = fft_length(n)
-    n_fft = n if n == nf else scipy.fft.next_fast_len(n, real=True)
+    step = envelope_step if keep_envelope else 1
+    if n == nf and n % step == 0:
+        n_fft = n
+    else:  # zero-padded to a fast length that the envelope step divides
+        n_fft = step * scipy.fft.next_fast_len(-(-n // step), real=step == 1)
     spec = scipy.fft.rfft(a, n=n_fft)
     spec_nf = spec if n_fft == nf else scipy.fft.rfft(a[:nf])
     bands = band_energies_from_rfft(spec_nf, fs=fs, nf=nf, width_hz=band_width_hz, remove_mean=True)
 
-    gain = _gain(n_fft, float(fs), lo, hi, order, a.dtype.str)
-    pair = np.empty((2, spec.size), dtype=spec.dtype)
-    np.multiply(spec, gain, out=pair[0])
-    # -j sgn(f) Y(f) on f >= 0: the spectrum of the Hilbert transform
-    pair[1].real = pair[0].imag
-    pair[1].imag = -pair[0].real
-    y, yh = scipy.fft.irfft(pair, n=n_fft, axis=-1)[:, :n]
-    y = np.ascontiguousarray(y)
-    yh = np.ascontiguousarray(yh) if keep_envelope else yh[:0]
+    spec *= _gain(n_fft, float(fs), lo, hi, order, dtype.str)
+    y = np.ascontiguousarray(scipy.fft.irfft(spec, n=n_fft)[:n])
+    yh = y[:0]
+    env: NDArray[np.floating] | None = None
+    if keep_envelope and step == 1:
+        # -j sgn(f) Y(f) on f >= 0 is the spectrum of the Hilbert transform of y
+        hil = np.empty_like(spec)
+        hil.real = spec.imag
+        hil.imag = -spec.real
+        yh = np.ascontiguousarray(scipy.fft.irfft(hil, n=n_fft, overwrite_x=True)[:n])
+    elif keep_envelope:
+        env = _envelope_folded(spec, n_fft, step)[: -(-n // step)]
     mu = float(np.mean(y, dtype=np.float64))
 
     w = window_samples(fs, window_s)
-    sum_sq, sum_abs, m2, m3, m4, y_max, y_min, step, rms_win, env = _kernels.moments_pass(
+    sum_sq, sum_abs, m2, m3, m4, y_max, y_min, max_step, rms_win, env_full = _kernels.moments_pass(
         y, yh, mu, w
     )
+    if not np.isfinite(sum_sq + sum_abs):
+        raise ValueError("x holds NaN or inf samples")
+    if keep_envelope and step == 1:
+        env = env_full
     hits = empty_hits()
     if threshold is not None:
         if not threshold > 0:
@@ -195,7 +253,7 @@ def compute_features(
         std=float(np.sqrt(m2)),
         skewness=m3 / m2**1.5 if m2 > 0 else 0.0,
         kurtosis=m4 / (m2 * m2) - 3.0 if m2 > 0 else 0.0,
-        max_rate=step * fs,
+        max_rate=max_step * fs,
         signal_strength=sum_abs / fs,
         asl=float(amplitude_db(sum_abs / n)),
         window_s=w / fs,
@@ -204,9 +262,28 @@ def compute_features(
         band_energies=bands,
         threshold=threshold,
         hits=hits,
-        envelope=env if keep_envelope else None,
+        envelope=env,
+        envelope_step=step,
         filtered=y if keep_filtered else None,
     )
+
+
+def _envelope_folded(
+    spec: NDArray[np.complexfloating], n_fft: int, step: int
+) -> NDArray[np.floating]:
+    """``|z[step m]|`` of the analytic signal ``z`` whose one-sided spectrum is ``2 spec``.
+
+    ``z[step m] = (1/N) sum_k Z_k e^(j 2 pi k m / M)`` with ``M = N / step`` only sees ``Z``
+    folded modulo ``M``: an inverse FFT of ``M`` points gives those samples exactly.
+    """
+    m = n_fft // step
+    half = n_fft // 2  # Z_k = 2 Y_k for 0 < k < N/2; Y_0 and Y_(N/2) are 0 after the gain
+    folded = np.zeros(m, dtype=spec.dtype)
+    blocks = spec[:half]
+    for r in range(0, half, m):
+        folded[: min(m, half - r)] += blocks[r : r + m]
+    z = scipy.fft.ifft(folded, overwrite_x=True)
+    return np.abs(z) * (2.0 / step)
 
 
 def _hits(y: NDArray[np.floating], fs: float, threshold: float, hdt_s: float, hlt_s: float) -> Hits:
@@ -233,3 +310,30 @@ def warm_up() -> None:
     rng = np.random.default_rng(0)
     for dtype in (np.float32, np.float64):
         compute_features(rng.standard_normal(4096).astype(dtype), 1e6, threshold=1.0)
+
+
+def compute_features_many(
+    records: Sequence[ArrayLike],
+    fs: float,
+    *,
+    progress: Callable[[int, int], None] | None = None,
+    **kwargs: Any,
+) -> list[AEFeatures]:
+    """:func:`compute_features` for each record of a batch, reporting progress.
+
+    Parameters
+    ----------
+    records
+        Records, V, all at sample rate ``fs`` (Hz).
+    progress
+        Called as ``progress(done, total)`` after each record (a progress bar, a job row).
+    **kwargs
+        Passed to :func:`compute_features`.
+    """
+    total = len(records)
+    out = []
+    for i, x in enumerate(records):
+        out.append(compute_features(x, fs, **kwargs))
+        if progress is not None:
+            progress(i + 1, total)
+    return out

@@ -176,5 +176,9 @@ def bandpass(
 def highpass(
     x: ArrayLike, *, fs: float, cutoff_hz: float = BAND_HZ[0], order: int = ORDER
 ) -> NDArray[np.floating]:
-    """Zero-phase Butterworth high-pass (``sosfiltfilt``), V; 50 kHz, order 6 by default."""
+    """Zero-phase Butterworth high-pass (``sosfiltfilt``) of ``x`` (V), V.
+
+    ``fs`` is the sample rate (Hz), ``cutoff_hz`` the -3 dB edge of one pass (50 kHz, thesis
+    sec. 7.3.1.1), ``order`` the Butterworth order (6).
+    """
     return bandpass(x, fs=fs, low_hz=cutoff_hz, high_hz=None, order=order)

@@ -49,7 +49,10 @@ def _one_sided_weight(nf: int) -> NDArray[np.float64]:
 
 
 def band_edges(fs: float, width_hz: float = BAND_WIDTH_HZ) -> NDArray[np.float64]:
-    """Edges ``0, width, 2 width, ...`` up to ``fs / 2`` (last band may be narrower), Hz."""
+    """Band edges ``0, width_hz, 2 width_hz, ...`` up to ``fs / 2``, Hz.
+
+    ``fs`` is the sample rate, Hz; the last band may be narrower than ``width_hz``.
+    """
     nyq = fs / 2
     edges = np.arange(0.0, nyq, width_hz)
     return np.append(edges, nyq)
@@ -63,9 +66,20 @@ def band_energies_from_rfft(
     width_hz: float = BAND_WIDTH_HZ,
     remove_mean: bool = False,
 ) -> NDArray[np.float64]:
-    """Band energies from a precomputed ``rfft`` of ``nf`` samples (see :func:`band_energies`).
+    """Band energies from a precomputed ``rfft`` (see :func:`band_energies`), V^2 s.
 
-    ``remove_mean=True`` leaves out the 0 Hz bin: the energies of the mean-removed samples.
+    Parameters
+    ----------
+    spec
+        ``scipy.fft.rfft`` of ``nf`` samples, V.
+    fs
+        Sample rate, Hz.
+    nf
+        Number of samples transformed.
+    width_hz
+        Band width, Hz.
+    remove_mean
+        Leave out the 0 Hz bin: the energies of the mean-removed samples.
     """
     edges = band_edges(fs, width_hz)
     # bin k (f_k = k fs / nf) belongs to band floor(f_k / width); fs / 2 closes the last band

@@ -140,7 +140,7 @@ def energy(x: ArrayLike, *, fs: float) -> float:
 
 
 def energy_eu(x: ArrayLike, *, fs: float) -> float:
-    """Energy in Vallen energy units: ``E / 1e-14 V^2 s`` (vallenae), eu."""
+    """Energy in Vallen energy units: ``E / 1e-14 V^2 s`` (vallenae), eu; ``fs`` in Hz."""
     return energy(x, fs=fs) / EU_V2S
 
 

@@ -76,7 +76,7 @@ def test_moments_kernel_equals_plain(seed: int, n: int, w: int) -> None:
 def test_compute_features_equals_the_small_functions(n: int, dtype: type) -> None:
     x = (record(3, n, 8) + 2e-3).astype(dtype)
     thr = 5e-3
-    f = ae.compute_features(x, FS, threshold=thr, keep_filtered=True)
+    f = ae.compute_features(x, FS, threshold=thr, keep_filtered=True, work_dtype=dtype)
     y = ae.bandpass(x.astype(np.float64), fs=FS, method="fft")
     # float32 FFTs carry ~1e-7 relative rounding; float64 ~1e-15
     rtol = 1e-5 if dtype == np.float32 else 1e-9
@@ -123,3 +123,28 @@ def test_compute_features_rejects_bad_input() -> None:
         ae.compute_features(np.zeros((2, 2)), FS)
     with pytest.raises(ValueError, match="threshold"):
         ae.compute_features(np.ones(100), FS, threshold=-1.0)
+    with pytest.raises(ValueError, match="NaN or inf"):
+        ae.compute_features(np.array([0.0, 1.0, np.nan, 2.0] * 100), FS)
+    with pytest.raises(ValueError, match="work_dtype"):
+        ae.compute_features(np.ones(100), FS, work_dtype=np.int16)
+
+
+@pytest.mark.parametrize(("n", "step"), [(131072, 8), (131072, 2), (50_000, 4), (50_001, 3)])
+def test_folded_envelope_is_the_full_envelope_subsampled(n: int, step: int) -> None:
+    x = record(9, n, 6)
+    full = ae.compute_features(x, FS, work_dtype=np.float64)
+    sub = ae.compute_features(x, FS, envelope_step=step, work_dtype=np.float64)
+    assert full.envelope is not None and sub.envelope is not None
+    assert sub.envelope_step == step and full.envelope_step == 1
+    assert sub.envelope.size == -(-n // step)
+    scale = float(full.envelope.max())
+    if n == 131072:  # same transform length: the same analytic signal, sampled
+        np.testing.assert_allclose(sub.envelope, full.envelope[::step], rtol=0, atol=1e-9 * scale)
+    else:  # zero-padded to different lengths: the circular ends differ, the interior agrees
+        core = slice(2000 // step, -2000 // step)
+        np.testing.assert_allclose(
+            sub.envelope[core], full.envelope[::step][core], rtol=0, atol=1e-3 * scale
+        )
+    assert sub.rms == pytest.approx(full.rms, rel=1e-6)  # n_fft may differ: circular ends
+    with pytest.raises(ValueError, match="envelope_step"):
+        ae.compute_features(x, FS, envelope_step=0)

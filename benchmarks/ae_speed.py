@@ -1,0 +1,210 @@
+"""AE feature speed on 131072-sample 1 MHz captures, in multiples of real time (one core).
+
+The full set per record: zero-phase band-pass (50-450 kHz, order 6), envelope, all record
+statistics, 10 ms RMS, 50 kHz FFT band energies and hits. Three pipelines on the same records
+in the same process, interleaved so machine load hits them alike:
+
+- ``full``: :func:`sim_core.ae.compute_features` (FFT-domain zero-phase filter, numba passes);
+- ``scipy_baseline``: the straightforward pipeline: ``sosfiltfilt``, ``hilbert``,
+  ``scipy.stats``, numpy windowed RMS and FFT bands, the plain :func:`sim_core.ae.detect_hits`;
+- ``vallenae_baseline``: the same filter, envelope and FFT, with vallenae's feature functions
+  for RMS, energy, signal strength and per-hit amplitude, duration, rise time, counts.
+
+Prints medians and, last, ``RESULT xrt_full=<x> xrt_scipy_baseline=<x>
+xrt_vallenae_baseline=<x>`` (x real time = record duration / compute time per record).
+Then a 1,000-capture batch through ``compute_features`` with a progress line on stderr.
+
+Run: ``.venv/bin/python benchmarks/ae_speed.py [--records 20] [--repeats 7] [--batch 1000]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import os
+import statistics
+import sys
+import time
+from collections.abc import Callable
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core, whatever the BLAS / FFT libraries do
+
+import numpy as np
+import scipy.signal
+import scipy.stats
+import vallenae.features as vf
+
+from sim_core import ae
+
+FS = 1e6
+N = 131072
+THRESHOLD = 0.02  # V; ~4 sigma of the filtered noise below: hits on the bursts only
+
+
+def make_records(n_records: int, seed: int = 1) -> list[np.ndarray]:
+    """Noise of 5 mV with 20 decaying bursts per record (150-350 kHz, 10-100 mV)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    t = np.arange(400) / FS
+    for _ in range(n_records):
+        x = rng.standard_normal(N) * 5e-3
+        for at in rng.integers(0, N - 400, 20):
+            f = rng.uniform(150e3, 350e3)
+            x[at : at + 400] += (
+                rng.uniform(0.01, 0.1) * np.exp(-t / 60e-6) * np.sin(2 * np.pi * f * t)
+            )
+        out.append(x)
+    return out
+
+
+def full(x: np.ndarray) -> object:
+    return ae.compute_features(x, FS, threshold=THRESHOLD)
+
+
+def _bands_numpy(x: np.ndarray) -> np.ndarray:
+    nf = ae.fft_length(x.size)
+    p = np.abs(np.fft.rfft(x[:nf] - x[:nf].mean())) ** 2
+    f = np.fft.rfftfreq(nf, 1 / FS)
+    w = np.where((f == 0) | (f == FS / 2), 1.0, 2.0) / (nf * FS)
+    edges = ae.band_edges(FS)
+    return np.array([np.sum((p * w)[(f >= lo) & (f < hi)]) for lo, hi in itertools.pairwise(edges)])
+
+
+def scipy_baseline(x: np.ndarray) -> object:
+    sos = ae.butter_sos(FS).copy()
+    y = scipy.signal.sosfiltfilt(sos, x - x.mean())
+    env = np.abs(scipy.signal.hilbert(y))
+    stats = (
+        np.sqrt(np.mean(y**2)),
+        np.sum(y**2) / FS,
+        y.max(),
+        y.min(),
+        np.ptp(y),
+        y.mean(),
+        y.var(),
+        y.std(),
+        scipy.stats.skew(y),
+        scipy.stats.kurtosis(y),
+        np.max(np.abs(np.diff(y))) * FS,
+    )
+    w = round(10e-3 * FS)
+    n_win = y.size // w
+    rms10 = np.sqrt(np.mean(y[: n_win * w].reshape(n_win, w) ** 2, axis=1))
+    bands = _bands_numpy(x)
+    hits = ae.detect_hits(y, fs=FS, threshold=THRESHOLD)
+    return stats, rms10, bands, hits, env
+
+
+def vallenae_baseline(x: np.ndarray) -> object:
+    sos = ae.butter_sos(FS).copy()
+    y = scipy.signal.sosfiltfilt(sos, x - x.mean())
+    env = np.abs(scipy.signal.hilbert(y))
+    stats = (
+        vf.rms(y),
+        vf.energy(y, FS),
+        vf.signal_strength(y, FS),
+        vf.peak_amplitude(y),
+        scipy.stats.skew(y),
+        scipy.stats.kurtosis(y),
+        np.var(y),
+    )
+    w = round(10e-3 * FS)
+    rms10 = [vf.rms(y[k : k + w]) for k in range(0, y.size - w + 1, w)]
+    bands = _bands_numpy(x)
+    hits = []
+    for first, last in ae.hit_bounds(y, fs=FS, threshold=THRESHOLD):
+        seg = y[first : last + 1]
+        peak = vf.peak_amplitude_index(seg)
+        hits.append(
+            (
+                vf.peak_amplitude(seg),
+                vf.duration(seg, THRESHOLD, FS),
+                vf.rise_time(seg, THRESHOLD, FS, 0, peak),
+                vf.counts(seg, THRESHOLD),
+                vf.energy(seg, FS),
+                vf.signal_strength(seg, FS),
+            )
+        )
+    return stats, rms10, bands, hits, env
+
+
+def time_per_record(fn: Callable[[np.ndarray], object], records: list[np.ndarray]) -> float:
+    t0 = time.perf_counter()
+    for x in records:
+        fn(x)
+    return (time.perf_counter() - t0) / len(records)
+
+
+def progress_line(done: int, total: int, t0: float) -> None:
+    if done % max(1, total // 100) and done != total:
+        return  # redraw once per percent
+    frac = done / total
+    bar = "#" * int(30 * frac)
+    rate = done / max(time.perf_counter() - t0, 1e-9)
+    sys.stderr.write(f"\r[{bar:<30}] {done}/{total} captures  {rate:.0f}/s")
+    if done == total:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--records", type=int, default=20)
+    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--batch", type=int, default=1000)
+    args = parser.parse_args()
+
+    records = make_records(args.records)
+    ae.warm_up()
+    pipelines = {
+        "full": full,
+        "scipy_baseline": scipy_baseline,
+        "vallenae_baseline": vallenae_baseline,
+    }
+    variants: dict[str, Callable[[np.ndarray], object]] = {
+        "full, envelope_step=8": lambda x: ae.compute_features(
+            x, FS, threshold=THRESHOLD, envelope_step=8
+        ),
+        "full, float64 work": lambda x: ae.compute_features(
+            x, FS, threshold=THRESHOLD, work_dtype=np.float64
+        ),
+        "full, no envelope": lambda x: ae.compute_features(
+            x, FS, threshold=THRESHOLD, keep_envelope=False
+        ),
+    }
+    runs = {**pipelines, **variants}
+    for fn in runs.values():
+        fn(records[0])
+    times: dict[str, list[float]] = {k: [] for k in runs}
+    for _ in range(args.repeats):  # interleaved: a load spike hits every pipeline alike
+        for name, fn in runs.items():
+            times[name].append(time_per_record(fn, records))
+    duration = N / FS
+    xrt = {k: duration / statistics.median(v) for k, v in times.items()}
+    print(
+        f"{len(records)} records of {N} samples at {FS / 1e6:g} MHz ({1e3 * duration:.1f} ms),"
+        f" median of {args.repeats} interleaved rounds in one process:"
+    )
+    for k, v in times.items():
+        print(f"  {k:24s} {1e3 * statistics.median(v):7.3f} ms/record {xrt[k]:7.1f}x real time")
+    print(f"full / scipy_baseline speed ratio {xrt['full'] / xrt['scipy_baseline']:.1f}")
+
+    if args.batch:
+        t0 = time.perf_counter()
+        batch = [records[i % len(records)] for i in range(args.batch)]
+        results = ae.compute_features_many(
+            batch, FS, threshold=THRESHOLD, progress=lambda d, n: progress_line(d, n, t0)
+        )
+        elapsed = time.perf_counter() - t0
+        print(
+            f"batch of {len(results)} captures: {elapsed:.2f} s, "
+            f"{len(results) * duration / elapsed:.1f}x real time"
+        )
+    print(
+        f"RESULT xrt_full={xrt['full']:.1f} xrt_scipy_baseline={xrt['scipy_baseline']:.1f} "
+        f"xrt_vallenae_baseline={xrt['vallenae_baseline']:.1f}"
+    )
+
+
+if __name__ == "__main__":
+    main()
