@@ -103,6 +103,10 @@ class AxisArrays(NamedTuple):
     gms_k: np.ndarray  # (n, GMS_MAX) element stiffnesses
     gms_alpha: np.ndarray  # (n, GMS_MAX) element shares of s(v)
     gms_C: np.ndarray
+    n_mid: np.ndarray  # int64: 0 = two-mass, 2 = four-mass chain (eq. 3-59..3-62)
+    m_mid: np.ndarray  # (n, 2) masses 2 and 3 of the chain, load units
+    k_ch: np.ndarray  # (n, 3) chain springs k_12, k_23, k_34
+    d_ch: np.ndarray  # (n, 3) chain dampers
 
 
 class SolverArrays(NamedTuple):
@@ -220,6 +224,13 @@ def run(
     E_cu = np.zeros(n)
     E_loss = np.zeros(n)
     E_ext = np.zeros(n)
+    F_m = np.zeros(n)  # drive-train force on the motor side (times r: torque)
+    F_23 = np.zeros(n)
+    y = np.zeros((n, 2))  # chain masses 2, 3: positions and speeds (load units)
+    vy = np.zeros((n, 2))
+    for a in range(n):
+        y[a, 0] = x0[a]
+        y[a, 1] = x0[a]
     gF = np.zeros(P.gms_k.shape)
     gstick = np.ones(P.gms_k.shape)
     status = np.zeros(4, dtype=np.int64)
@@ -342,10 +353,23 @@ def run(
             for a in range(n):
                 if P.rigid[a] > 0.0:
                     F_k[a] = 0.0
+                    F_m[a] = 0.0
+                elif P.n_mid[a] == 2:
+                    # four-mass chain: belt k_12, screw k_23, nut k_34 (with the play)
+                    F_m[a] = P.k_ch[a, 0] * (P.r[a] * th[a] - y[a, 0]) + P.d_ch[a, 0] * (
+                        P.r[a] * w[a] - vy[a, 0]
+                    )
+                    F_23[a] = P.k_ch[a, 1] * (y[a, 0] - y[a, 1]) + P.d_ch[a, 1] * (
+                        vy[a, 0] - vy[a, 1]
+                    )
+                    F_k[a], _ = _spring(
+                        y[a, 1] - x[a], vy[a, 1] - v[a], P.k_ch[a, 2], P.d_ch[a, 2], P.b[a]
+                    )
                 else:
                     F_k[a], _ = _spring(
                         P.r[a] * th[a] - x[a], P.r[a] * w[a] - v[a], P.k[a], P.d[a], P.b[a]
                     )
+                    F_m[a] = F_k[a]
             for a in range(n):
                 q = P.partner[a]
                 if q >= 0:
@@ -368,7 +392,7 @@ def run(
                         F_g += gF[a, i]
                 if P.rigid[a] > 0.0:
                     # one body: load friction and forces reflected to the motor shaft
-                    J = P.J_1[a] + P.m_2[a] * r * r
+                    J = P.J_eq[a]
                     if n_g > 0:
                         c_L = P.sigma[a]
                     else:
@@ -387,7 +411,7 @@ def run(
                     v[a] = r * w[a]
                 else:
                     J = P.J_1[a]
-                    w[a] = (w_old + h / J * (tau[a] - tau_L - r * F_k[a])) / (1.0 + h * c_M / J)
+                    w[a] = (w_old + h / J * (tau[a] - tau_L - r * F_m[a])) / (1.0 + h * c_M / J)
                     m = P.m_2[a]
                     if n_g > 0:
                         c_L = P.sigma[a]
@@ -425,7 +449,19 @@ def run(
                 w_m = 0.5 * (w[a] + w_old)
                 v_m = 0.5 * (v[a] + v_old)
                 E_loss[a] += h * (tf[a] * w_m + Ff[a] * v_m)
-                if P.rigid[a] <= 0.0 and F_k[a] != 0.0:
+                if P.n_mid[a] == 2 and P.rigid[a] <= 0.0:
+                    y0o, y1o = vy[a, 0], vy[a, 1]
+                    vy[a, 0] = y0o + h / P.m_mid[a, 0] * (F_m[a] - F_23[a])
+                    vy[a, 1] = y1o + h / P.m_mid[a, 1] * (F_23[a] - F_k[a])
+                    y0m = 0.5 * (y0o + vy[a, 0])
+                    y1m = 0.5 * (y1o + vy[a, 1])
+                    E_loss[a] += h * P.d_ch[a, 0] * (r * w_old - y0o) * (r * w_m - y0m)
+                    E_loss[a] += h * P.d_ch[a, 1] * (y0o - y1o) * (y0m - y1m)
+                    if F_k[a] != 0.0:
+                        E_loss[a] += h * P.d_ch[a, 2] * (y1o - v_old) * (y1m - v_m)
+                    y[a, 0] += h * vy[a, 0]
+                    y[a, 1] += h * vy[a, 1]
+                elif P.rigid[a] <= 0.0 and F_k[a] != 0.0:
                     E_loss[a] += h * P.d[a] * (r * w_old - v_old) * (r * w_m - v_m)
                 E_ext[a] += h * (tau_L * w_m + F_L * v_m)
                 q = P.partner[a]
@@ -486,6 +522,15 @@ def run(
                 de = P.r[a] * th[a] - x[a]
                 if P.rigid[a] > 0.0:
                     e_spring = 0.0
+                elif P.n_mid[a] == 2:
+                    _, dde = _spring(y[a, 1] - x[a], 0.0, P.k_ch[a, 2], 0.0, P.b[a])
+                    e_spring = 0.5 * (
+                        P.k_ch[a, 0] * (P.r[a] * th[a] - y[a, 0]) ** 2
+                        + P.k_ch[a, 1] * (y[a, 0] - y[a, 1]) ** 2
+                        + P.k_ch[a, 2] * dde * dde
+                        + P.m_mid[a, 0] * vy[a, 0] ** 2
+                        + P.m_mid[a, 1] * vy[a, 1] ** 2
+                    )
                 else:
                     _, dde = _spring(de, 0.0, P.k[a], 0.0, P.b[a])
                     e_spring = 0.5 * P.k[a] * dde * dde
@@ -494,9 +539,12 @@ def run(
                 if q >= 0:
                     # half the coupling spring energy on each side
                     e_c = 0.25 * P.k_cpl[a] * (x[a] - x[q]) ** 2
+                if P.rigid[a] > 0.0:
+                    e_kin = 0.5 * P.J_eq[a] * w[a] ** 2
+                else:
+                    e_kin = 0.5 * P.J_1[a] * w[a] ** 2 + 0.5 * P.m_2[a] * v[a] ** 2
                 o[22] = (
-                    0.5 * P.J_1[a] * w[a] ** 2
-                    + 0.5 * P.m_2[a] * v[a] ** 2
+                    e_kin
                     + e_spring
                     + e_c
                     + 0.75 * (P.L_d[a] * i_d[a] ** 2 + P.L_q[a] * i_q[a] ** 2)

@@ -38,10 +38,16 @@ class LinearTrainParams:
     m_L: float = param("kg", "carriage + nut + load mass moved by this drive")
     D: float = param("-", "relative damping of the dominant flexibility (eq. 3-66)")
     backlash: float = param("m", "total axial play (dead band), 0 for a preloaded nut")
+    n_masses: int = param("-", "2 = reduced two-mass model (eq. 3-65), 4 = four-mass chain", 2)
+    pulley_share: float = param(
+        "-", "share of J_nut in the driven pulley (J_K), the rest is the nut (J_S)", 0.5
+    )
 
     def __post_init__(self) -> None:
         positive(self, "i_belt", "EA_belt", "l_belt", "d_w1", "lead", "k_S", "k_Mn", "m_L")
         non_negative(self, "J_nut", "D", "backlash")
+        require(self.n_masses in (2, 4), self, "n_masses", "2 or 4")
+        require(0.0 <= self.pulley_share <= 1.0, self, "pulley_share", "in [0, 1]")
 
     @property
     def c_DT(self) -> float:
@@ -115,27 +121,43 @@ def reduce_rotary(train: RotaryTrainParams, J_M: float) -> TwoMass:
 
 @dataclass(frozen=True)
 class FourMass:
-    """Four point masses of the driven ballscrew (eq. 3-59..3-62) and their springs."""
+    """Four point masses of the feed drive (eq. 3-59..3-62), their springs and dampers, in
+    load coordinates (kg, N/m, N s/m)."""
 
     m: tuple[float, float, float, float]
     k_12: float
     k_23: float
     k_34: float
+    d: tuple[float, float, float]
 
 
-def four_mass(train: LinearTrainParams, J_M: float, J_S: float, m_nut: float = 0.0) -> FourMass:
+def four_mass(train: LinearTrainParams, J_M: float) -> FourMass:
     """Zirn's four-mass model of the feed drive (eq. 3-51..3-62).
 
-    ``J_M`` motor + motor pulley inertia (kg m^2), ``J_S`` rotating nut/screw-part inertia
-    (kg m^2), ``m_nut`` nut mass carried with the slide (kg). The belt plays the coupling
-    ``k_K`` (eq. 3-56); the four masses lump to the two of :func:`reduce_linear` (eq. 3-65).
+    Mass 1: motor (seen at the nut, ``J_M' = u^2 J_M``, eq. 3-52) and half the driven pulley
+    ``J_K``; the belt is the coupling spring ``k_12`` (eq. 3-56); mass 2: the other half of the
+    pulley and half the rotating nut ``J_S``; ``k_23 = k_S`` the screw (eq. 3-57); mass 3: the
+    other half of the nut; ``k_34 = k_M`` the nut (eq. 3-58); mass 4: slide + load (eq.
+    3-62). ``J_K + J_S = J_nut`` split by ``pulley_share``. Lumped either side of the weakest
+    spring they give :func:`reduce_linear` (eq. 3-65). Each spring is damped with the
+    relative damping ``D`` of its own two-mass mode, ``d = 2 D sqrt(k m_i m_j / (m_i + m_j))``.
     """
-    require(J_S >= 0.0, train, "J_nut", "used with J_S >= 0")
     g2 = (2.0 * math.pi / train.lead) ** 2
-    J_Mp = J_M * train.i_belt**2  # eq. 3-52: motor inertia seen at the nut, u = w_M / w_nut
-    J_K = train.J_nut
+    J_Mp = J_M * train.i_belt**2  # eq. 3-52: u = w_M / w_nut
+    J_K = train.pulley_share * train.J_nut
+    J_S = train.J_nut - J_K
     m1 = g2 * (J_Mp + J_K / 2.0)  # eq. 3-59
     m2 = g2 * (J_S / 2.0 + J_K / 2.0)  # eq. 3-60
     m3 = g2 * J_S / 2.0  # eq. 3-61
-    m4 = m_nut + train.m_L  # eq. 3-62
-    return FourMass(m=(m1, m2, m3, m4), k_12=train.k_12, k_23=train.k_S, k_34=train.k_Mn)
+    m4 = train.m_L  # eq. 3-62 (nut mass counted in m_L)
+    ks = (train.k_12, train.k_S, train.k_Mn)
+    ms = (m1, m2, m3, m4)
+    d = tuple(2.0 * train.D * math.sqrt(k * _series(ms[i], ms[i + 1])) for i, k in enumerate(ks))
+    return FourMass(m=ms, k_12=ks[0], k_23=ks[1], k_34=ks[2], d=d)  # type: ignore[arg-type]
+
+
+def _series(a: float, b: float) -> float:
+    """Effective mass of two masses on one spring; a zero mass leaves the other."""
+    if a <= 0.0 or b <= 0.0:
+        return max(a, b)
+    return a * b / (a + b)

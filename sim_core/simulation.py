@@ -17,6 +17,7 @@ import numpy as np
 from . import _kernel
 from .control import SolverConfig
 from .machines import GANTRY_AXES, GEISS_AXES, GEISS_GANTRY, RPM, Axis, GantryParams
+from .mechanics import LinearTrainParams, four_mass
 from .profiles import LoadTable, Profile, Ramp, Sine, Step, Trapezoid, Triangle
 from .results import SimulationError, SimulationResult
 
@@ -171,6 +172,20 @@ def _pack_axes(
         }
         for key, val in row.items():
             cols[key].append(val)
+        n_mid, m_mid, k_ch, d_ch = 0.0, np.ones(2), np.zeros(3), np.zeros(3)
+        if isinstance(P.train, LinearTrainParams) and P.train.n_masses == 4:
+            fm = four_mass(P.train, m.J_M)
+            n_mid, m_mid = 2.0, np.array(fm.m[1:3])
+            k_ch, d_ch = np.array([fm.k_12, fm.k_23, fm.k_34]), np.array(fm.d)
+            cols["J_1"][-1] = fm.m[0] * tm.r**2  # mass 1 as an inertia at the motor
+            if min(fm.m[1], fm.m[2]) <= 0.0:
+                raise ValueError(
+                    f"axis {ax.name}: four-mass model needs J_nut > 0 and 0 < pulley_share < 1"
+                )
+        cols["n_mid"].append(n_mid)
+        cols["m_mid"].append(m_mid)
+        cols["k_ch"].append(k_ch)
+        cols["d_ch"].append(d_ch)
         k_g, alpha_g = P.gms.elements(fr.F_s + F_0)
         cols["gms_k"].append(k_g)
         cols["gms_alpha"].append(alpha_g)
@@ -186,7 +201,7 @@ def _pack_axes(
         cols["pos_src"][si] = mi  # master scale closes both position loops
     arrays = {}
     for key, vals in cols.items():
-        dtype = np.int64 if key in ("pos_src", "partner", "gms_n") else np.float64
+        dtype = np.int64 if key in ("pos_src", "partner", "gms_n", "n_mid") else np.float64
         arrays[key] = np.asarray(vals, dtype=dtype)
     return _kernel.AxisArrays(**arrays)
 

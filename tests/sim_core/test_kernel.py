@@ -25,7 +25,9 @@ def _both(**kw):
 def test_jit_and_python_agree_on_gantry_with_loads_and_rotary() -> None:
     axes = [
         with_overrides(GEISS_AXES["Y1"], {"n_gms": 3}),
-        with_overrides(GEISS_AXES["Y2"], {"backlash": 5e-6, "torque_feedforward": 1}),
+        with_overrides(
+            GEISS_AXES["Y2"], {"backlash": 5e-6, "torque_feedforward": 1, "n_masses": 4}
+        ),
         with_overrides(GEISS_AXES["B"], {"speed_feedforward": 1}),
     ]
     setpoints = {

@@ -22,10 +22,11 @@ def test_series_stiffness_and_damping_eq_3_65_3_66() -> None:
     assert tm.k == pytest.approx(k)
     assert tm.k < min(train.k_12, train.k_S, train.k_Mn)  # type: ignore[union-attr]
     assert tm.d == pytest.approx(2 * 0.05 * math.sqrt(tm.m_2 * tm.k))
-    fm = four_mass(train, 27.3e-4, J_S=0.0)  # type: ignore[arg-type]
+    fm = four_mass(train, 27.3e-4)  # type: ignore[arg-type]
     # the four masses lumped either side of the screw spring give the two-mass model back
     assert fm.m[0] + fm.m[1] + fm.m[2] == pytest.approx(tm.m_1, rel=1e-12)
     assert fm.m[3] == pytest.approx(tm.m_2)
+    assert 1.0 / (1.0 / fm.k_12 + 1.0 / fm.k_23 + 1.0 / fm.k_34) == pytest.approx(tm.k)
 
 
 @pytest.mark.parametrize("name", ["Y1", "B"])
@@ -83,3 +84,43 @@ def test_backlash_dead_band_shows_on_reversal() -> None:
     fwd = gap[(r.t > 0.1) & (r.t < 0.2)]
     back = gap[(r.t > 0.3) & (r.t < 0.4)]
     assert np.mean(fwd) - np.mean(back) == pytest.approx(b, rel=0.1)
+
+
+def _chain_eigenfrequencies(fm) -> np.ndarray:
+    """Undamped eigenfrequencies (rad/s) of the free four-mass chain."""
+    k1, k2, k3 = fm.k_12, fm.k_23, fm.k_34
+    K = np.array([[k1, -k1, 0, 0], [-k1, k1 + k2, -k2, 0], [0, -k2, k2 + k3, -k3], [0, 0, -k3, k3]])
+    M = np.diag(fm.m)
+    ev = np.linalg.eigvals(np.linalg.solve(M, K)).real
+    return np.sqrt(np.sort(ev[ev > 1e-6 * ev.max()]))
+
+
+def test_four_mass_lowest_mode_from_sweep() -> None:
+    """The four-mass chain in the kernel: the sweep finds its lowest eigenfrequency, which
+    the reduced two-mass model approximates (Zirn: the dominant mode)."""
+    axis = frictionless("Y1", kv=0.0, K_i_w=0.0, f_lp=0.0, D=0.005, n_masses=4)
+    axis = with_overrides(axis, {"K_p_w": 0.01 * axis.config.speed.K_p_w})
+    fm = four_mass(axis.params.train, axis.params.motor.J_M)  # type: ignore[arg-type]
+    f_1 = _chain_eigenfrequencies(fm)[0] / (2 * math.pi)
+    f_two = two_mass_frequencies(axis.params.two_mass())[0] / (2 * math.pi)
+    T, fs = 2.0, 8000.0
+    t = np.arange(int(T * fs) + 2) / fs
+    tau = 0.2 * axis.config.speed.tau_max * signal.chirp(t, 0.4 * f_1, T, 2.0 * f_1)
+    r = simulate(axis, _hold(), T, excitation=tau, solver=SolverConfig(T_rec=1 / fs))
+    f = np.fft.rfftfreq(r.t.size, 1 / fs)
+    H = np.fft.rfft(r.w_M) / np.fft.rfft(r.tau_M) * f
+    band = (f > 0.6 * f_1) & (f < 1.8 * f_1)
+    assert f[band][np.argmax(np.abs(H[band]))] == pytest.approx(f_1, rel=0.01)
+    assert f_two == pytest.approx(f_1, rel=0.15)
+
+
+def test_four_mass_move_balances_energy_and_tracks_two_mass() -> None:
+    from sim_core import Trapezoid
+
+    prof = Trapezoid(0.1, 0.5, 2.0, 0.0, 0.01)
+    two = simulate(GEISS_AXES["X"], prof, 0.5)
+    four = simulate(with_overrides(GEISS_AXES["X"], {"n_masses": 4}), prof, 0.5)
+    assert np.max(np.abs(four.e - two.e)) < 0.01 * np.max(np.abs(two.e))
+    s = four.signal
+    total = s("E_cu") + s("E_loss") + s("E_ext") + s("E_stored")
+    assert total[-1] == pytest.approx(s("E_el")[-1], rel=0.01)
