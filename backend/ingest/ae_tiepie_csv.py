@@ -12,7 +12,11 @@ decimal separator may be a comma. The exact header lines of real exports are not
   used when the separator is not ``,`` and numbers are written ``1,5``;
 - the sample rate comes from the time column, else a header line such as ``Sample
   frequency;1 MHz``, else the upload's metadata, in that order;
-- every other header line is kept as metadata.
+- a time column in s, ms, us or ns (from its title) is scaled to s; channel titles with
+  ``(V)``, ``(mV)``, ``(uV)`` are scaled to volts, others are taken as volts (metadata
+  ``units`` says so);
+- every other header line is kept as metadata; disagreements that do not stop the read
+  (header rate vs time column, header record length vs rows) go to ``warnings``.
 """
 
 from __future__ import annotations
@@ -31,8 +35,9 @@ from backend.ingest.ae_records import AECapture, AERecord, finite_samples, make_
 from backend.ingest.errors import IngestError
 
 _SEPARATORS = (";", "\t", ",")
-_NUMBER = re.compile(r"^\s*[+-]?(\d+([.,]\d*)?|[.,]\d+)([eE][+-]?\d+)?\s*$")
-_DEC_COMMA = re.compile(r"^\s*[+-]?\d*,\d+([eE][+-]?\d+)?\s*$")
+# numbers, optionally quoted; the decimal separator may be a comma
+_NUMBER = re.compile(r'^\s*"?[+-]?(\d+([.,]\d*)?|[.,]\d+)([eE][+-]?\d+)?"?\s*$')
+_DEC_COMMA = re.compile(r'^\s*"?[+-]?\d*,\d+([eE][+-]?\d+)?"?\s*$')
 _RATE_KEY = re.compile(r"sampl\w*\s*(freq|rate)|samplerate|sampling", re.I)
 _PRE_KEY = re.compile(r"pre[\s_-]*(samples?|trigger)", re.I)
 _DATE_KEY = re.compile(r"^(date|time|date\s*time|datetime|start|trigger time)$", re.I)
@@ -41,6 +46,7 @@ _RATE_VALUE = re.compile(
 )
 _UNIT = re.compile(r"[\(\[]\s*(\w+)\s*[\)\]]")
 _SCALE = {"v": 1.0, "mv": 1e-3, "uv": 1e-6, "µv": 1e-6, "kv": 1e3}
+_TIME_SCALE = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6, "ns": 1e-9}
 
 
 def read(
@@ -73,6 +79,11 @@ def read(
         text = raw.decode("cp1252", errors="replace")
     lines = text.splitlines()
     start, sep, decimal_comma = _find_data(lines)
+    if sep is not None and all(
+        line.rstrip().endswith(sep) for line in lines[start:] if line.strip()
+    ):  # a separator closing every row (and the title line) opens no column
+        first = start - 1 if start > 0 else start
+        lines = lines[:first] + [line.rstrip().removesuffix(sep) for line in lines[first:]]
     title_line = lines[start - 1] if start > 0 and lines[start - 1].strip() else None
     n_cols = len(_split(lines[start], sep))
     titles = _titles(title_line, sep, n_cols) if title_line is not None else None
@@ -87,9 +98,15 @@ def read(
     if not channels:
         raise IngestError("the CSV has no channel column besides time / sample number")
 
-    fs, fs_source = _sample_rate(data, time_col, header, sample_rate_hz)
+    if time_col is not None:
+        data[:, time_col] *= _TIME_SCALE.get(_unit(names[time_col]).lower(), 1.0)
+    warnings: list[str] = []
+    fs, fs_source = _sample_rate(data, time_col, header, sample_rate_hz, warnings)
     pretrigger = _pretrigger(data, time_col, header)
     timestamp = _timestamp(header)
+    length = next((v for k, v in header.items() if re.search(r"record\s*length", k, re.I)), None)
+    if length is not None and length.strip().isdigit() and int(length) != data.shape[0]:
+        warnings.append(f"header record length {length} but {data.shape[0]} data rows")
     records: list[AERecord] = []
     for k in channels:
         unit = _unit(names[k])
@@ -114,6 +131,8 @@ def read(
         "sample_rate_source": fs_source,
         "time_column": names[time_col] if time_col is not None else None,
         "sample_number_column": names[index_col] if index_col is not None else None,
+        "units": {names[k]: _unit(names[k]) or "V (assumed)" for k in channels},
+        "warnings": warnings,
     }
     return AECapture(kind=kind, records=tuple(records), metadata=meta)
 
@@ -215,7 +234,7 @@ def _parse_table(
     titles: list[str] | None,
 ) -> NDArray[np.float64]:
     rows = [line for line in lines[start:] if line.strip()]
-    block = "\n".join(rows)
+    block = "\n".join(rows).replace('"', "")
     if decimal_comma:
         block = block.replace(",", ".")
     try:
@@ -281,6 +300,7 @@ def _sample_rate(
     time_col: int | None,
     header: dict[str, str],
     upload_hz: float | None,
+    warnings: list[str],
 ) -> tuple[float, str]:
     if time_col is not None:
         t = data[:, time_col]
@@ -300,6 +320,8 @@ def _sample_rate(
         # a printed time column is rounded: a header rate within 0.1 % is the exact one
         if fs_header is not None and abs(fs_header[0] - fs_time) <= 1e-3 * fs_time:
             return fs_header[0], "time column (agrees with the header)"
+        if fs_header is not None:
+            warnings.append(f"header sample rate {fs_header[0]:g} Hz, time column {fs_time:g} Hz")
         return float(fs_time), "time column"
     found = _header_rate(header)
     if found is not None:
@@ -340,6 +362,10 @@ def _pretrigger(data: NDArray[np.float64], time_col: int | None, header: dict[st
 
 
 def _timestamp(header: dict[str, str]) -> dt.datetime | None:
+    """The header's date (and a separate time line), naive: the instrument's local time."""
+    low = {k.strip().lower(): v.strip() for k, v in header.items()}
+    if "date" in low and "time" in low and ":" not in low["date"]:
+        header = {"date": f"{low['date']} {low['time']}"}
     for key, value in header.items():
         if _DATE_KEY.match(key.strip()):
             v = value.strip()
@@ -369,3 +395,31 @@ def _unit(name: str) -> str:
 
 def _channel_name(name: str) -> str:
     return _UNIT.sub("", name).strip() or name
+
+
+def read_settings(path: pathlib.Path) -> dict[str, str]:
+    """The key/value lines of TiePie's optional settings / instrument-info file.
+
+    Its exact layout is not public; every ``key;value`` (or tab, ``=``, ``:``) line is kept.
+    Pass :func:`settings_sample_rate` of the result as ``sample_rate_hz`` to
+    :func:`~backend.ingest.ae_records.read_ae` for a CSV that has no rate of its own.
+
+    Raises
+    ------
+    IngestError
+        415 for a binary file, 422 for an empty one.
+    """
+    raw = path.read_bytes()
+    if b"\x00" in raw:
+        raise IngestError("the settings file is not text", 415)
+    text = raw.decode("utf-8-sig", errors="replace")
+    settings = _header(text.splitlines())
+    if not settings:
+        raise IngestError("the settings file is empty")
+    return settings
+
+
+def settings_sample_rate(settings: dict[str, str]) -> float | None:
+    """The sample rate a settings file names (``Sample frequency;1 MHz`` ...), Hz, or None."""
+    found = _header_rate(settings)
+    return None if found is None else found[0]

@@ -138,3 +138,12 @@ def acquisition_start(capture: AECapture) -> dt.datetime | None:
         return dt.datetime.fromisoformat(str(start))
     except ValueError:
         return None
+
+
+def match_instrument_hits(tradb: AECapture, pridb: AECapture) -> list[dict[str, Any] | None]:
+    """The ``.pridb`` hit row of each ``.tradb`` record (by TRAI), ``None`` where there is none.
+
+    Both captures may come in separate uploads; the TRAI ties a transient to its hit.
+    """
+    by_trai = {h["trai"]: h for h in pridb.instrument_hits or [] if h.get("trai") is not None}
+    return [by_trai.get(trai) for trai in tradb.metadata.get("trai", [])]

@@ -18,7 +18,11 @@ from sim_core.ae.filters import (
     zero_phase_gain,
 )
 from sim_core.ae.hits import HDT_S, HLT_S, Hits, counts, detect_hits, empty_hits, hit_bounds
-from sim_core.ae.position import nut_position, nut_position_from_trace
+from sim_core.ae.position import (
+    envelope_peak_positions,
+    nut_position,
+    nut_position_from_trace,
+)
 from sim_core.ae.spectrum import (
     BAND_WIDTH_HZ,
     amplitude_spectrum,
@@ -82,6 +86,7 @@ __all__ = [
     "energy",
     "energy_eu",
     "envelope",
+    "envelope_peak_positions",
     "envelope_peaks",
     "excess_kurtosis",
     "fft_length",

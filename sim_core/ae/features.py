@@ -19,7 +19,7 @@ from sim_core.ae import _kernels
 from sim_core.ae.filters import BAND_HZ, ORDER, effective_band, zero_phase_gain
 from sim_core.ae.hits import HDT_S, HLT_S, Hits, empty_hits
 from sim_core.ae.spectrum import BAND_WIDTH_HZ, band_edges, band_energies_from_rfft, fft_length
-from sim_core.ae.statistics import EU_V2S, amplitude_db, window_samples
+from sim_core.ae.statistics import EU_V2S, amplitude_db, em_spike_windows, window_samples
 
 #: Units of the scalar and array fields of :class:`AEFeatures` (for API responses).
 UNITS = {
@@ -47,6 +47,7 @@ UNITS = {
     "threshold": "V",
     "envelope": "V",
     "envelope_step": "samples",
+    "em_spike_windows": "1 ms windows",
 }
 
 
@@ -82,6 +83,7 @@ class AEFeatures(NamedTuple):
     hits: Hits
     envelope: NDArray[np.floating] | None
     envelope_step: int
+    em_spike_windows: int | None
     filtered: NDArray[np.floating] | None
 
     def scalars(self) -> dict[str, Any]:
@@ -141,6 +143,7 @@ def compute_features(
     envelope_step: int = 1,
     keep_filtered: bool = False,
     work_dtype: DTypeLike = np.float32,
+    spike_kurtosis_limit: float | None = None,
 ) -> AEFeatures:
     """Band-pass, envelope, statistics, windowed RMS, band energies and hits of a record.
 
@@ -181,6 +184,10 @@ def compute_features(
         Precision of the FFTs and of the returned arrays. float32 by default: AE digitisers
         have 12-16 bits, and float32 rounding (2^-24 relative) lies 48 dB below a 16-bit
         LSB; every sum is accumulated in float64. ``np.float64`` halves the speed.
+    spike_kurtosis_limit
+        When given, count the 1 ms windows of the band-passed record whose excess kurtosis
+        exceeds it (:func:`~sim_core.ae.statistics.em_spike_windows`; 20 is a start) into
+        ``em_spike_windows``, so records with electromagnetic spikes can be excluded.
 
     Returns
     -------
@@ -236,6 +243,11 @@ def compute_features(
         if not threshold > 0:
             raise ValueError(f"threshold must be > 0 V, got {threshold}")
         hits = _hits(y, fs, threshold, hdt_s, hlt_s)
+    spikes = None
+    if spike_kurtosis_limit is not None:
+        spikes = int(
+            np.count_nonzero(em_spike_windows(y, fs=fs, kurtosis_limit=spike_kurtosis_limit))
+        )
     e = sum_sq / fs
     return AEFeatures(
         fs=float(fs),
@@ -264,6 +276,7 @@ def compute_features(
         hits=hits,
         envelope=env,
         envelope_step=step,
+        em_spike_windows=spikes,
         filtered=y if keep_filtered else None,
     )
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from sim_core.ae.envelope import envelope_peaks
+
 
 def nut_position(
     t_s: ArrayLike, *, x_start_m: float, direction: int, feed_m_s: float
@@ -58,3 +60,46 @@ def nut_position_from_trace(
             f"times {t.min()}..{t.max()} s lie outside the position trace {tt[0]}..{tt[-1]} s"
         )
     return np.interp(t, tt, np.asarray(x_trace_m, dtype=np.float64))
+
+
+def envelope_peak_positions(
+    env: ArrayLike,
+    *,
+    fs: float,
+    x_start_m: float,
+    direction: int,
+    feed_m_s: float,
+    envelope_step: int = 1,
+    height: float | None = None,
+    min_separation_s: float = 1e-3,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Envelope peaks of a record and the nut positions where they happened.
+
+    Parameters
+    ----------
+    env
+        Envelope, V, one value every ``envelope_step`` samples of the record.
+    fs
+        Sample rate of the record, Hz.
+    x_start_m, direction, feed_m_s
+        Nut position at the record start (m), sense of travel (+1/-1) and feed rate (m/s),
+        as for :func:`nut_position`.
+    envelope_step
+        Record samples per envelope value (``AEFeatures.envelope_step``).
+    height, min_separation_s
+        As for :func:`~sim_core.ae.envelope.envelope_peaks` (V, s).
+
+    Returns
+    -------
+    t_s : ndarray
+        Peak times from the record start, s.
+    x_m : ndarray
+        Nut positions at the peaks, m.
+    value_v : ndarray
+        Envelope at the peaks, V.
+    """
+    t_s, value_v = envelope_peaks(
+        env, fs=fs / envelope_step, height=height, min_separation_s=min_separation_s
+    )
+    x_m = nut_position(t_s, x_start_m=x_start_m, direction=direction, feed_m_s=feed_m_s)
+    return t_s, x_m, value_v

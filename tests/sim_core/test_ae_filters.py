@@ -85,3 +85,14 @@ def test_envelope_peaks_and_nut_position() -> None:
         ae.nut_position_from_trace([2.0], t_trace_s=[0.0, 1.0], x_trace_m=[0.0, 0.5])
     with pytest.raises(ValueError, match="direction"):
         ae.nut_position(t, x_start_m=0.0, direction=0, feed_m_s=1.0)
+
+
+def test_envelope_peak_positions_use_the_envelope_step() -> None:
+    fs = 1e6
+    env = np.full(10_000, 0.01)
+    env[2500] = 0.5  # envelope_step 8: sample 20000 of the record, t = 20 ms
+    t, x_m, v = ae.envelope_peak_positions(
+        env, fs=fs, envelope_step=8, x_start_m=0.1, direction=1, feed_m_s=0.5
+    )
+    assert t.tolist() == [0.02] and v.tolist() == [0.5]
+    np.testing.assert_allclose(x_m, [0.1 + 0.5 * 0.02])

@@ -148,3 +148,11 @@ def test_folded_envelope_is_the_full_envelope_subsampled(n: int, step: int) -> N
     assert sub.rms == pytest.approx(full.rms, rel=1e-6)  # n_fft may differ: circular ends
     with pytest.raises(ValueError, match="envelope_step"):
         ae.compute_features(x, FS, envelope_step=0)
+
+
+def test_compute_features_counts_em_spike_windows() -> None:
+    x = np.random.default_rng(2).standard_normal(20_000) * 1e-3
+    assert ae.compute_features(x, FS).em_spike_windows is None
+    assert ae.compute_features(x, FS, spike_kurtosis_limit=20.0).em_spike_windows == 0
+    x[7500] = 0.3  # one sample: a broadband spike, still extreme after the band-pass
+    assert ae.compute_features(x, FS, spike_kurtosis_limit=20.0).em_spike_windows == 1

@@ -242,3 +242,12 @@ def test_npy(tmp_path: Path) -> None:
         read_ae(nan, sample_rate_hz=1e6)
     with pytest.raises(IngestError, match="sample rate must be"):
         read_ae(p, sample_rate_hz=-1.0)
+
+
+def test_pridb_hits_match_tradb_records_by_trai() -> None:
+    from backend.ingest.ae_vallen import match_instrument_hits
+
+    tra, pri = read_ae(TRADB), read_ae(PRIDB)
+    rows = match_instrument_hits(tra, pri)
+    assert [r["trai"] for r in rows if r] == [1, 2, 3, 4]
+    assert [r["channel"] for r in rows if r] == [rec.channel for rec in tra.records]

@@ -112,3 +112,28 @@ def test_sniffing_text() -> None:
     assert sniff_ae_kind(head, "x.csv") == "tiepie_csv"
     assert sniff_ae_kind(head, None) == "tiepie_csv"
     assert sniff_ae_kind(b"hello world, no numbers here", "notes.md") is None
+
+
+def test_quotes_trailing_separators_ms_time_and_split_date(tmp_path: Path) -> None:
+    rows = "\n".join(f'"{i * 0.002:.3f}";"{i * 1e-3:.4f}";' for i in range(50))
+    text = 'Date;30-11-2026\nTime;08:15:04\nRecord length;60\n"Time (ms)";"Ch1 (V)";\n' + rows
+    cap = read_ae(write(tmp_path, text))
+    (rec,) = cap.records
+    assert rec.sample_rate_hz == pytest.approx(500e3)  # 2 us steps written in ms
+    assert rec.timestamp is not None and rec.timestamp.isoformat() == "2026-11-30T08:15:04"
+    assert cap.metadata["warnings"] == ["header record length 60 but 50 data rows"]
+    np.testing.assert_allclose(rec.samples, np.arange(50) * 1e-3)
+
+
+def test_settings_file_gives_the_rate_for_a_bare_csv(tmp_path: Path) -> None:
+    from backend.ingest.ae_tiepie_csv import read_settings, settings_sample_rate
+
+    settings = write(tmp_path, "Instrument;Handyscope HS4\nSample frequency;1,25 MHz\n", "s.txt")
+    values = read_settings(settings)
+    assert values["Instrument"] == "Handyscope HS4"
+    fs = settings_sample_rate(values)
+    assert fs == 1.25e6
+    bare = write(tmp_path, "\n".join(f"{v:.4f}" for v in np.sin(np.arange(64))))
+    assert read_ae(bare, sample_rate_hz=fs).records[0].sample_rate_hz == 1.25e6
+    with pytest.raises(IngestError, match="empty"):
+        read_settings(write(tmp_path, "\n\n", "e.txt"))
