@@ -62,3 +62,14 @@ def test_kv_below_bound_does_not_overshoot_above_it_does() -> None:
     zeta = 1.0 / (2.0 * math.sqrt(4.0 * bound * T_V))
     expected = math.exp(-math.pi * zeta / math.sqrt(1.0 - zeta**2))
     assert _overshoot(4.0 * bound) == pytest.approx(expected, abs=0.03)
+
+
+def test_far_above_the_bound_the_sampled_cascade_goes_unstable() -> None:
+    """eq. 4-2 alone is stable for any Kv; the real loop's sampling and speed-loop delays make
+    it unstable far above the bound (here 60x): the oscillation grows into a limit cycle set
+    by the torque limit instead of decaying as it does at 0.8x."""
+    bound = kv_bound(T_V)
+    for factor, unstable in ((0.8, False), (60.0, True)):
+        t, x = _step(factor * bound, 1.0)
+        tail = np.max(np.abs(x[t > 0.9] / STEP - 1.0))
+        assert bool(tail > 0.5) == unstable, (factor, tail)

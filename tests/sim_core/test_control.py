@@ -67,3 +67,53 @@ def test_torque_limit_holds() -> None:
     tau_ref = r.signal("tau_ref")
     assert np.max(np.abs(tau_ref)) <= 17.8 + 1e-9
     assert np.max(np.abs(tau_ref)) == pytest.approx(17.8)  # the velocity step saturates it
+
+
+def test_speed_setpoint_ramp_limits_the_slope() -> None:
+    axis = with_overrides(GEISS_AXES["X"], {"ramp_rpm_s": 1000.0})  # Table C-9 value
+    from sim_core import SolverConfig, Step
+
+    r = simulate(axis, Step(0.005, 0.0, 0.0), 0.3, solver=SolverConfig(T_rec=125e-6))
+    w_ref = r.signal("w_ref") * 60 / (2 * np.pi)
+    slope = np.diff(w_ref) / 125e-6
+    assert np.max(np.abs(slope)) <= 1000.0 * (1 + 1e-9)
+    assert np.max(np.abs(slope)) == pytest.approx(1000.0)  # and it is reached
+
+
+def test_encoder_quantisation_puts_the_measurement_on_the_grid() -> None:
+    q = 1e-6  # a coarse 1 um scale, so the grid is visible
+    axis = with_overrides(GEISS_AXES["Y1"], {"q_L": q})
+    from sim_core import Step
+
+    r = simulate(axis, Step(0.0012345, 0.0, 0.0), 1.0)
+    x_meas = r.x_ref - r.e
+    counts = x_meas / q
+    np.testing.assert_allclose(counts, np.round(counts), atol=1e-6)
+    # the load itself is not quantised: it rests within a count of the setpoint
+    assert abs(r.x_L[-1] - 0.0012345) < q
+    fine = simulate(GEISS_AXES["Y1"], Step(0.0012345, 0.0, 0.0), 1.0)
+    assert np.max(np.abs(np.round(fine.x_ref - fine.e, 12) / q % 1.0)) > 0.01
+
+
+def test_plain_python_mode_runs(tmp_path) -> None:
+    """NUMBA_DISABLE_JIT=1 runs the same code as Python (for debugging)."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "from sim_core import GEISS_AXES, Step, simulate;"
+        "r = simulate(GEISS_AXES['X'], Step(0.001), 0.01);"
+        "print(float(r.e[-1]))"
+    )
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    )
+    jit = simulate(GEISS_AXES["X"], __import__("sim_core").Step(0.001), 0.01)
+    assert float(out.stdout) == pytest.approx(float(jit.e[-1]), rel=1e-9)
