@@ -14,8 +14,8 @@ import contextlib
 import datetime as dt
 import os
 import pathlib
+import secrets
 import sqlite3
-import tempfile
 from collections.abc import Iterator
 from typing import Any
 
@@ -32,14 +32,24 @@ def _uri(path: pathlib.Path) -> str:
 
 @contextlib.contextmanager
 def _with_suffix(path: pathlib.Path, suffix: str) -> Iterator[str]:
-    """``path`` under a name ending in ``suffix`` (vallenae insists; stored uploads may not)."""
+    """``path`` under a name ending in ``suffix`` (vallenae insists; stored uploads may not).
+
+    A symlink in a fresh directory: no file data is written (the sandbox forbids that, and
+    :mod:`tempfile` would test the directory by writing one).
+    """
     if path.suffix.lower() == suffix:
         yield str(path)
         return
-    with tempfile.TemporaryDirectory(prefix="axiswatch-vallen-") as tmp:
-        link = os.path.join(tmp, "capture" + suffix)
+    folder = os.path.join(os.environ.get("TMPDIR", "/tmp"), f"axiswatch-{secrets.token_hex(8)}")
+    os.mkdir(folder, 0o700)
+    link = os.path.join(folder, "capture" + suffix)
+    try:
         os.symlink(path.resolve(), link)
         yield link
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(link)
+        os.rmdir(folder)
 
 
 def _check_tables(path: pathlib.Path, needed: set[str]) -> None:
