@@ -18,7 +18,7 @@ import signal
 from dataclasses import dataclass
 from typing import Any
 
-from backend.ingest.ae_records import AECapture, read_ae
+from backend.ingest.ae_records import _READERS, AECapture, read_ae
 from backend.ingest.errors import IngestError
 
 
@@ -77,7 +77,7 @@ def _context() -> mp.context.BaseContext:
     # forkserver: children fork from a clean single-threaded server (not from a threaded web
     # worker), with the readers imported once
     ctx = mp.get_context("forkserver")
-    ctx.set_forkserver_preload(["backend.ingest.ae_records"])
+    ctx.set_forkserver_preload(["backend.ingest.ae_records", *_READERS.values()])
     return ctx
 
 

@@ -98,7 +98,11 @@ class AEFeatures(NamedTuple):
         rows of :meth:`Hits.as_rows`; with ``arrays=True`` also ``rms_windows`` (V) and
         ``envelope`` (V, every ``envelope_step``-th sample) as lists.
         """
-        out = self.scalars()
+        # JSON has no inf/NaN: ASL of an all-zero record is -inf, it becomes None
+        out = {
+            k: None if isinstance(v, float) and not np.isfinite(v) else v
+            for k, v in self.scalars().items()
+        }
         out["band_hz"] = list(self.band_hz)
         edges = self.band_edges_hz.tolist()
         out["bands"] = [

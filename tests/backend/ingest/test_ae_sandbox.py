@@ -95,3 +95,16 @@ def test_mutated_real_files_give_only_ingest_errors(
         assert e.message
     else:
         assert isinstance(result, AECapture)
+
+
+def test_stored_uploads_without_their_suffix(tmp_path: Path) -> None:
+    # the upload store names files by id; vallenae insists on .tradb/.pridb, and the child
+    # may write no file data, so the reader links rather than copies
+    for src, kind in [
+        (DATA / "vallen-steel-plate" / "sample.tradb", "vallen_tradb"),
+        (DATA / "vallen-steel-plate" / "sample.pridb", "vallen_pridb"),
+        (DATA / "tiepie" / "synthetic_Y1_plus_10000.csv", "tiepie_csv"),
+    ]:
+        stored = tmp_path / f"upload-{kind}"
+        stored.write_bytes(src.read_bytes())
+        assert read_ae_sandboxed(stored, kind=kind).kind == kind
