@@ -16,10 +16,9 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from .control import pi_step
+from .control import current_references, current_step, pi_step
 from .friction import gms_step, stribeck_secant
-from .pmsm import field_weakening_i_d, torque
-from .transforms import abc_to_dq, dq_to_abc
+from .pmsm import electrical_step, pwm_voltages, torque
 
 # Recorded signals, in this order (last index of ``out``).
 SIGNALS = (
@@ -281,74 +280,61 @@ def run(
                     lim,
                 )
                 I_w[a] -= tau_ff[a] + exc
-                if P.fw[a] > 0.0:
-                    i_d_ref[a] = field_weakening_i_d(
-                        P.p[a] * w_f[a], P.psi_f[a], P.L_d[a], P.u_max[a], P.i_max[a]
-                    )
-                else:
-                    i_d_ref[a] = 0.0
-                iq_lim = math.sqrt(max(P.i_max[a] ** 2 - i_d_ref[a] ** 2, 0.0))
-                k_t = 1.5 * P.p[a] * (P.psi_f[a] + (P.L_d[a] - P.L_q[a]) * i_d_ref[a])
-                i_q_ref[a] = min(max(tau_ref[a] / k_t, -iq_lim), iq_lim)
+                i_d_ref[a], i_q_ref[a] = current_references(
+                    tau_ref[a],
+                    P.p[a] * w_f[a],
+                    P.psi_f[a],
+                    P.L_d[a],
+                    P.L_q[a],
+                    P.p[a],
+                    P.u_max[a],
+                    P.i_max[a],
+                    P.fw[a] > 0.0,
+                )
         # ---- current control (every period) -----------------------------------------
         for a in range(n):
-            w_e = P.p[a] * w_f[a]
-            kp_d = P.alpha_c[a] * P.L_d[a]
-            kp_q = P.alpha_c[a] * P.L_q[a]
-            ki = P.alpha_c[a] * P.R_s[a]
-            e_d = i_d_ref[a] - i_d[a]
-            e_q = i_q_ref[a] - i_q[a]
-            vd = kp_d * e_d + I_d[a] - w_e * P.L_q[a] * i_q[a]
-            vq = kp_q * e_q + I_q[a] + w_e * (P.L_d[a] * i_d[a] + P.psi_f[a])
-            mag = math.sqrt(vd * vd + vq * vq)
-            sc = P.u_max[a] / mag if mag > P.u_max[a] else 1.0
-            u_d[a] = vd * sc
-            u_q[a] = vq * sc
-            I_d[a] += T_c * ki * (e_d + (u_d[a] - vd) / kp_d)
-            I_q[a] += T_c * ki * (e_q + (u_q[a] - vq) / kp_q)
+            u_d[a], u_q[a], I_d[a], I_q[a] = current_step(
+                i_d_ref[a],
+                i_q_ref[a],
+                i_d[a],
+                i_q[a],
+                I_d[a],
+                I_q[a],
+                P.p[a] * w_f[a],
+                P.R_s[a],
+                P.L_d[a],
+                P.L_q[a],
+                P.psi_f[a],
+                P.alpha_c[a],
+                P.u_max[a],
+                T_c,
+            )
         # ---- plant ------------------------------------------------------------------
         for s in range(Sv.n_sub):
             ts = t + s * h
             for a in range(n):
                 ud = u_d[a]
                 uq = u_q[a]
-                th_e = P.p[a] * th[a]
                 if Sv.pwm > 0:
-                    # triangle carrier in [-1, 1]; min-max zero sequence (SVPWM-equivalent)
-                    ph = (ts * Sv.f_pwm) % 1.0
-                    c = 4.0 * ph - 1.0 if ph < 0.5 else 3.0 - 4.0 * ph
-                    ua, ub, uc = dq_to_abc(ud, uq, 0.0, th_e)
-                    u0 = -0.5 * (max(ua, max(ub, uc)) + min(ua, min(ub, uc)))
-                    half = 0.5 * P.u_dc[a]
-                    sa = half if (ua + u0) / half > c else -half
-                    sb = half if (ub + u0) / half > c else -half
-                    sc_ = half if (uc + u0) / half > c else -half
-                    ud, uq, _ = abc_to_dq(sa, sb, sc_, th_e)
+                    ud, uq = pwm_voltages(ud, uq, P.p[a] * th[a], P.u_dc[a], ts, Sv.f_pwm)
                 ud_p[a] = ud
                 uq_p[a] = uq
-                # trapezoidal (Crank-Nicolson) step of the coupled d/q equations: A-stable,
-                # and u . i_avg = R |i_avg|^2 + d(magnetic energy) + EMF power exactly
-                w_e = P.p[a] * w[a]
-                R = P.R_s[a]
-                Ld = P.L_d[a]
-                Lq = P.L_q[a]
-                a11 = Ld / h + 0.5 * R
-                a12 = -0.5 * w_e * Lq
-                a21 = 0.5 * w_e * Ld
-                a22 = Lq / h + 0.5 * R
-                b_d = ud - R * i_d[a] + w_e * Lq * i_q[a]
-                b_q = uq - R * i_q[a] - w_e * (Ld * i_d[a] + P.psi_f[a])
-                det = a11 * a22 - a12 * a21
-                di_d = (b_d * a22 - a12 * b_q) / det
-                di_q = (a11 * b_q - a21 * b_d) / det
-                id_m = i_d[a] + 0.5 * di_d
-                iq_m = i_q[a] + 0.5 * di_q
-                i_d[a] += di_d
-                i_q[a] += di_q
+                i_d[a], i_q[a], id_m, iq_m = electrical_step(
+                    i_d[a],
+                    i_q[a],
+                    ud,
+                    uq,
+                    P.p[a] * w[a],
+                    P.R_s[a],
+                    P.L_d[a],
+                    P.L_q[a],
+                    P.psi_f[a],
+                    h,
+                )
                 # torque of the mid-step currents drives the mechanics over this sub-step
-                tau[a] = torque(id_m, iq_m, P.psi_f[a], Ld, Lq, P.p[a])
+                tau[a] = torque(id_m, iq_m, P.psi_f[a], P.L_d[a], P.L_q[a], P.p[a])
                 E_el[a] += h * 1.5 * (ud * id_m + uq * iq_m)
-                E_cu[a] += h * 1.5 * R * (id_m**2 + iq_m**2)
+                E_cu[a] += h * 1.5 * P.R_s[a] * (id_m**2 + iq_m**2)
             # forces from the states at the start of the sub-step
             for a in range(n):
                 if P.rigid[a] > 0.0:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from numba import njit
 
 from ._fields import non_negative, param, positive, require
+from .pmsm import field_weakening_i_d
 
 KV_SIEMENS_TO_SI = 1000.0 / 60.0
 """1 (m/min)/mm in 1/s: 16.6667 (eq. 4-4)."""
@@ -129,3 +130,63 @@ def pi_step(
     else:
         u_i = min(max(u_i + T_s * k_i * e, u_min), u_max)
     return u_lim, u_i
+
+
+@njit(cache=True)
+def current_step(
+    i_d_ref: float,
+    i_q_ref: float,
+    i_d: float,
+    i_q: float,
+    I_d: float,
+    I_q: float,
+    w_e: float,
+    R_s: float,
+    L_d: float,
+    L_q: float,
+    psi_f: float,
+    alpha_c: float,
+    u_max: float,
+    T_c: float,
+) -> tuple[float, float, float, float]:
+    """d/q current PI with decoupling and the voltage limit; returns ``(u_d, u_q, I_d, I_q)``.
+
+    ``k_p = alpha_c L``, ``k_i = alpha_c R_s``; decoupling ``-w_e L_q i_q`` (d) and
+    ``+w_e (L_d i_d + psi_f)`` (q); the voltage vector is scaled back onto the circle
+    ``u_max`` and each integrator follows the limited voltage (anti-windup).
+    """
+    kp_d = alpha_c * L_d
+    kp_q = alpha_c * L_q
+    k_i = alpha_c * R_s
+    e_d = i_d_ref - i_d
+    e_q = i_q_ref - i_q
+    vd = kp_d * e_d + I_d - w_e * L_q * i_q
+    vq = kp_q * e_q + I_q + w_e * (L_d * i_d + psi_f)
+    mag = math.sqrt(vd * vd + vq * vq)
+    sc = u_max / mag if mag > u_max else 1.0
+    u_d = vd * sc
+    u_q = vq * sc
+    I_d += T_c * k_i * (e_d + (u_d - vd) / kp_d)
+    I_q += T_c * k_i * (e_q + (u_q - vq) / kp_q)
+    return u_d, u_q, I_d, I_q
+
+
+@njit(cache=True)
+def current_references(
+    tau_ref: float,
+    w_e: float,
+    psi_f: float,
+    L_d: float,
+    L_q: float,
+    p: float,
+    u_max: float,
+    i_max: float,
+    field_weakening: bool,
+) -> tuple[float, float]:
+    """Torque setpoint to ``(i_d_ref, i_q_ref)`` in A: i_d = 0 below base speed (eq. 3-16),
+    field weakening above it (eq. 3-18..3-20), i_q from the torque incl. the reluctance
+    term, both within the current limit ``i_max``."""
+    i_d_ref = field_weakening_i_d(w_e, psi_f, L_d, u_max, i_max) if field_weakening else 0.0
+    iq_lim = math.sqrt(max(i_max * i_max - i_d_ref * i_d_ref, 0.0))
+    k_t = 1.5 * p * (psi_f + (L_d - L_q) * i_d_ref)
+    return i_d_ref, min(max(tau_ref / k_t, -iq_lim), iq_lim)

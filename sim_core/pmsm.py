@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from numba import njit
 
 from ._fields import param, positive, require
+from .transforms import abc_to_dq, dq_to_abc
 
 
 def psi_f_from_k_T(k_T_rms: float, p: int) -> float:
@@ -83,3 +84,56 @@ def field_weakening_i_d(w_e: float, psi_f: float, L_d: float, u_max: float, i_ma
         return 0.0
     i_d = (0.9 * u_max / aw - psi_f) / L_d
     return max(i_d, -0.9 * i_max)
+
+
+@njit(cache=True)
+def electrical_step(
+    i_d: float,
+    i_q: float,
+    u_d: float,
+    u_q: float,
+    w_e: float,
+    R_s: float,
+    L_d: float,
+    L_q: float,
+    psi_f: float,
+    h: float,
+) -> tuple[float, float, float, float]:
+    """One trapezoidal (Crank-Nicolson) step of the d/q voltage equations over ``h``.
+
+    The coupled 2x2 system is solved exactly, so the step is A-stable and the energy balance
+    ``u . i_m = R |i_m|^2 + d(0.75 (L_d i_d^2 + L_q i_q^2))/dt + EMF power`` holds for the
+    mid-step current ``i_m``. Returns ``(i_d, i_q, i_d_m, i_q_m)`` in A.
+    """
+    a11 = L_d / h + 0.5 * R_s
+    a12 = -0.5 * w_e * L_q
+    a21 = 0.5 * w_e * L_d
+    a22 = L_q / h + 0.5 * R_s
+    b_d = u_d - R_s * i_d + w_e * L_q * i_q
+    b_q = u_q - R_s * i_q - w_e * (L_d * i_d + psi_f)
+    det = a11 * a22 - a12 * a21
+    di_d = (b_d * a22 - a12 * b_q) / det
+    di_q = (a11 * b_q - a21 * b_d) / det
+    return i_d + di_d, i_q + di_q, i_d + 0.5 * di_d, i_q + 0.5 * di_q
+
+
+@njit(cache=True)
+def pwm_voltages(
+    u_d: float, u_q: float, theta_e: float, u_dc: float, t: float, f_pwm: float
+) -> tuple[float, float]:
+    """Switched inverter output in dq (V) at time ``t`` (sec. 3.5.2).
+
+    Triangle carrier in [-1, 1] at ``f_pwm``; each leg is at +-u_dc/2 as its reference
+    (plus the min-max zero sequence, equivalent to space-vector modulation) is above or
+    below the carrier.
+    """
+    ph = (t * f_pwm) % 1.0
+    c = 4.0 * ph - 1.0 if ph < 0.5 else 3.0 - 4.0 * ph
+    ua, ub, uc = dq_to_abc(u_d, u_q, 0.0, theta_e)
+    u0 = -0.5 * (max(ua, max(ub, uc)) + min(ua, min(ub, uc)))
+    half = 0.5 * u_dc
+    sa = half if (ua + u0) / half > c else -half
+    sb = half if (ub + u0) / half > c else -half
+    sc = half if (uc + u0) / half > c else -half
+    d, q, _ = abc_to_dq(sa, sb, sc, theta_e)
+    return d, q
