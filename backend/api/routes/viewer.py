@@ -1,0 +1,249 @@
+"""The 3D view on the app's own origin: viser's client, its websocket proxied, scene control.
+
+``GET /viser/`` serves viser's one-file client; the client opens its websocket at the page's
+URL (``/viser``), which is piped to viser's own server on 127.0.0.1, passing the
+``viser-v<version>`` subprotocol through on both sides (viser refuses a connection without it).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from functools import cache
+from importlib import resources
+from typing import Annotated, Any, Literal
+
+from fastapi import APIRouter, Depends, HTTPException, Request, WebSocket, WebSocketDisconnect
+from fastapi.responses import FileResponse, RedirectResponse, Response
+from pydantic import BaseModel, Field
+
+from backend.api.deps import DatabaseDep
+from backend.models import Upload
+from backend.services import signals
+from backend.viewer import AEHit, Viewer, from_columns, from_trace
+from backend.viewer.animation import hits_from_arrivals
+from backend.viewer.geometry import AXES, LINEAR_AXES
+
+log = logging.getLogger("axiswatch.viewer")
+
+client_router = APIRouter(include_in_schema=False)
+router = APIRouter(prefix="/viewer", tags=["viewer"])
+
+
+def get_viewer(request: Request) -> Viewer:
+    viewer: Viewer | None = getattr(request.app.state, "viewer", None)
+    if viewer is None or viewer.port is None:
+        raise HTTPException(503, "the 3D viewer is not running")
+    return viewer
+
+
+ViewerDep = Annotated[Viewer, Depends(get_viewer)]
+
+
+@cache
+def _client_html() -> bytes:
+    return resources.files("viser").joinpath("client", "build", "index.html").read_bytes()
+
+
+@client_router.get("/viser")
+def viser_redirect() -> RedirectResponse:
+    return RedirectResponse("/viser/")
+
+
+@client_router.get("/viser/")
+def viser_client() -> Response:
+    """viser's client, one file with its assets inlined (no outside request)."""
+    return Response(_client_html(), media_type="text/html", headers={"Cache-Control": "no-cache"})
+
+
+@client_router.websocket("/viser")
+async def viser_socket(websocket: WebSocket) -> None:
+    """Pipe frames both ways between the browser and viser's own websocket."""
+    import websockets
+
+    viewer: Viewer | None = getattr(websocket.app.state, "viewer", None)
+    if viewer is None or viewer.port is None:
+        await websocket.close(code=1013, reason="the 3D viewer is not running")
+        return
+    wanted = [p for p in websocket.scope.get("subprotocols", []) if p.startswith("viser-v")]
+    try:
+        upstream = await websockets.connect(
+            f"ws://127.0.0.1:{viewer.port}",
+            subprotocols=[websockets.Subprotocol(p) for p in wanted],
+            max_size=50 * 1024 * 1024,
+            compression=None,
+            open_timeout=10,
+        )
+    except (OSError, websockets.WebSocketException) as exc:
+        log.warning("viser websocket proxy: upstream refused: %s", exc)
+        await websocket.close(code=1011, reason="3D viewer unreachable")
+        return
+    await websocket.accept(subprotocol=upstream.subprotocol)
+
+    async def browser_to_viser() -> None:
+        while True:
+            message = await websocket.receive()
+            if message["type"] == "websocket.disconnect":
+                return
+            data = message.get("bytes")
+            await upstream.send(data if data is not None else message.get("text") or "")
+
+    async def viser_to_browser() -> None:
+        async for data in upstream:
+            if isinstance(data, bytes):
+                await websocket.send_bytes(data)
+            else:
+                await websocket.send_text(data)
+
+    tasks = [asyncio.create_task(browser_to_viser()), asyncio.create_task(viser_to_browser())]
+    try:
+        await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        for task in tasks:
+            task.cancel()
+        for task in tasks:
+            with contextlib.suppress(
+                asyncio.CancelledError, WebSocketDisconnect, websockets.WebSocketException
+            ):
+                await task
+        await upstream.close()
+        with contextlib.suppress(RuntimeError):
+            await websocket.close()
+
+
+# scene control -------------------------------------------------------------------------
+class HitIn(BaseModel):
+    """An AE hit: where on the screw (``position_m``) or when (``t_s``, on the motion's clock)."""
+
+    axis: Literal["X", "Y1", "Y2", "Z"]
+    position_m: float | None = None
+    t_s: float | None = None
+    amplitude_db: float | None = None
+
+
+class TraceLoad(BaseModel):
+    upload_id: int
+    record: bool = True
+    play: bool = True
+
+
+class AnimationLoad(BaseModel):
+    """A motion in SI: ``axes`` maps axis name to positions (m or rad) at times ``t_s`` (s)."""
+
+    label: str = Field("simulation", max_length=120)
+    t_s: list[float] = Field(min_length=1, max_length=200_000)
+    axes: dict[str, list[float]]
+    ae_hits: list[HitIn] = Field(default_factory=list, max_length=5000)
+    record: bool = True
+    play: bool = True
+
+
+class PlaybackIn(BaseModel):
+    playing: bool | None = None
+    t_s: float | None = None
+    speed: float | None = Field(None, ge=0.01, le=100.0)
+
+
+class HealthIn(BaseModel):
+    classes: dict[str, Literal["smooth", "normal", "elevated", "high_wear", "unknown"]]
+
+
+@router.get("")
+def viewer_state(viewer: ViewerDep) -> dict[str, Any]:
+    """The scene: its nodes, the loaded motion, the playback clock and the current pose (SI)."""
+    return viewer.state()
+
+
+@router.post("/trace")
+def load_trace(body: TraceLoad, db: DatabaseDep, viewer: ViewerDep) -> dict[str, Any]:
+    """Move the axes as a stored trace recorded them (best position signal per axis)."""
+    with db.read() as session:
+        upload = session.get(Upload, body.upload_id)
+        if upload is None:
+            raise HTTPException(404, f"upload {body.upload_id} not found")
+        axis_hint = upload.axis.name if upload.axis is not None else None
+        label = f"upload {upload.id}: {upload.original_filename}"
+        sigs = signals.load_signals(session, body.upload_id)
+    if not sigs:
+        raise HTTPException(404, f"upload {body.upload_id} has no parsed trace signals")
+    try:
+        animation = from_trace(sigs, label, axis_hint)
+    except ValueError as exc:
+        raise HTTPException(422, str(exc)) from exc
+    return _show(viewer, animation, body.record, body.play, f"upload-{body.upload_id}")
+
+
+@router.post("/animation")
+def load_animation(body: AnimationLoad, viewer: ViewerDep) -> dict[str, Any]:
+    """Move the axes along given columns, e.g. a ``POST /simulate`` result converted to SI."""
+    unknown = sorted(set(body.axes) - set(AXES))
+    if unknown:
+        raise HTTPException(422, f"unknown axis {', '.join(unknown)}; the axes are {AXES}")
+    try:
+        animation = from_columns(body.label, body.t_s, body.axes)
+        hits: list[AEHit] = []
+        for h in body.ae_hits:
+            if h.position_m is not None:
+                hits.append(AEHit(h.axis, h.position_m, h.amplitude_db, h.t_s))
+            elif h.t_s is not None:
+                hits.extend(hits_from_arrivals(animation, h.axis, [h.t_s], [h.amplitude_db]))
+            else:
+                raise ValueError("an AE hit needs position_m or t_s")
+        animation = from_columns(body.label, body.t_s, body.axes, hits)
+    except ValueError as exc:
+        raise HTTPException(422, str(exc)) from exc
+    return _show(viewer, animation, body.record, body.play, body.label)
+
+
+@router.post("/playback")
+def playback(body: PlaybackIn, viewer: ViewerDep) -> dict[str, Any]:
+    """Play, pause, scrub (``t_s``) and speed (factor) of the shared scene clock."""
+    viewer.control(playing=body.playing, t_s=body.t_s, speed=body.speed)
+    return viewer.state()
+
+
+@router.post("/health")
+def health_colours(body: HealthIn, viewer: ViewerDep) -> dict[str, Any]:
+    """Colour the ballscrews by health class (from the health API of each axis)."""
+    unknown = sorted(set(body.classes) - set(LINEAR_AXES))
+    if unknown:
+        raise HTTPException(422, f"no ballscrew on axis {', '.join(unknown)}")
+    viewer.set_health(dict(body.classes))
+    return viewer.state()
+
+
+@router.get("/recordings")
+def list_recordings(viewer: ViewerDep) -> list[dict[str, Any]]:
+    """Recorded motions, newest first, each with the URL the viser client plays it from."""
+    return [
+        {
+            **meta,
+            "url": f"/api/v1/viewer/recordings/{meta['name']}",
+            "player_url": f"/viser/?playbackPath=/api/v1/viewer/recordings/{meta['name']}",
+        }
+        for meta in viewer.recordings()
+    ]
+
+
+@router.get("/recordings/{name}")
+def get_recording(name: str, viewer: ViewerDep) -> FileResponse:
+    path = viewer.recording_path(name)
+    if path is None:
+        raise HTTPException(404, f"no recording {name!r}")
+    return FileResponse(path, media_type="application/octet-stream")
+
+
+def _show(
+    viewer: Viewer, animation: Any, record: bool, play: bool, name_hint: str
+) -> dict[str, Any]:
+    viewer.load(animation, play=play)
+    state = viewer.state()
+    if record:
+        meta = viewer.record(animation, name_hint)
+        state["recording"] = {
+            **meta,
+            "url": f"/api/v1/viewer/recordings/{meta['name']}",
+            "player_url": f"/viser/?playbackPath=/api/v1/viewer/recordings/{meta['name']}",
+        }
+    return state
