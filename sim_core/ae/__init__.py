@@ -2,7 +2,17 @@
 
 One small pure function per feature, SI units (V, s, Hz, V^2 s), sample rate as ``fs=``;
 dB_AE (re 1 uV) and Vallen eu (1e-14 V^2 s) only in names that say so.
-:func:`compute_features` computes them all for one record in one fast call.
+
+- :mod:`~sim_core.ae.filters`: mean removal, zero-phase Butterworth band-/high-pass;
+- :mod:`~sim_core.ae.statistics`: RMS (record, windows), energy, moments, extremes, ASL,
+  SNR, electromagnetic-spike windows;
+- :mod:`~sim_core.ae.spectrum`: ``nf``, amplitude spectrum, 50 kHz band energies;
+- :mod:`~sim_core.ae.hits`: hits with HDT/HLT and their features (the plain definition);
+- :mod:`~sim_core.ae.envelope`, :mod:`~sim_core.ae.position`: envelope, its peaks, nut
+  position along the screw;
+- :mod:`~sim_core.ae.features`: :func:`compute_features`, all of the above for one record
+  in one fast call (FFT-domain filter, numba passes in the private ``_kernels``), equal to
+  the small functions within stated tolerances (``tests/sim_core/test_ae_kernels.py``).
 """
 
 from sim_core.ae.envelope import envelope, envelope_peaks
