@@ -59,6 +59,7 @@ from .control import (
     kv_to_siemens,
 )
 from .machines import GEISS_AXES, GEISS_GANTRY, Axis, AxisParams, GantryParams
+from .parameters import parameter_names, with_overrides
 from .profiles import (
     G01Moves,
     JerkLimited,
@@ -71,10 +72,11 @@ from .profiles import (
     Triangle,
 )
 from .results import SimulationError, SimulationResult
-from .simulation import parameter_names, run_scenario, simulate, warm_up, with_overrides
+from .scenarios import run_scenario, warm_up
+from .simulation import simulate
 
 __all__: list[str] = [
-    # drive model (sim_core.simulation, .machines, .profiles, .analytic)
+    # drive model (sim_core.simulation, .scenarios, .parameters, .machines, .profiles, ...)
     "GEISS_AXES",
     "GEISS_GANTRY",
     "AEFeatures",  # acoustic emission: sim_core.ae (its full list is sim_core.ae.__all__)

@@ -361,6 +361,19 @@ GANTRY_AXES = ("Y1", "Y2")
 """Master and slave of the gantry; the master's scale closes both position loops."""
 
 
+AXIS_CHOICES = ("X", "Y1", "Y2", "Y", "Z", "B", "C")
+"""Axis names a scenario accepts; ``Y`` is the coupled gantry (Y1 master + Y2 slave)."""
+
+
+def axes_for(axis: str) -> list[Axis]:
+    """The presets behind an axis choice: ``Y`` gives ``[Y1, Y2]``, others one axis."""
+    if axis == "Y":
+        return [GEISS_AXES[g] for g in GANTRY_AXES]
+    if axis not in GEISS_AXES:
+        raise ValueError(f"unknown axis {axis!r}; axes are {', '.join(AXIS_CHOICES)}")
+    return [GEISS_AXES[axis]]
+
+
 def axis_table() -> list[dict[str, Any]]:
     """One row per axis for listings: name, kind, role, travel limits in SI and unit."""
     return [

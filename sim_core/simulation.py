@@ -1,13 +1,12 @@
 """Run the drive model: validate, pack, call the jitted kernel, wrap the result.
 
 :func:`simulate` is the general entry (any axes, any profile, sampled setpoints, loads,
-gantry coupling); :func:`run_scenario` is the named-scenario entry the CLI and the API use;
-:func:`parameter_names` / :func:`with_overrides` expose every parameter by a flat name.
+gantry coupling). Named scenarios are in :mod:`sim_core.scenarios`, flat parameter names in
+:mod:`sim_core.parameters` (re-exported here).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -16,90 +15,16 @@ import numpy as np
 
 from . import _kernel
 from .control import SolverConfig
-from .machines import GANTRY_AXES, GEISS_AXES, GEISS_GANTRY, RPM, Axis, GantryParams
+from .machines import GANTRY_AXES, RPM, Axis, GantryParams
 from .mechanics import LinearTrainParams, four_mass
-from .profiles import LoadTable, Profile, Ramp, Sine, Step, Trapezoid, Triangle
+from .parameters import parameter_names, with_overrides
+from .profiles import LoadTable, Profile
 from .results import SimulationError, SimulationResult
+
+__all__ = ["MAX_DURATION_S", "parameter_names", "simulate", "with_overrides"]
 
 MAX_DURATION_S = 120.0
 """Longest simulated window accepted, s (keeps a request bounded)."""
-
-# ---- flat parameter names -----------------------------------------------------------------
-
-
-def _leaves(obj: Any, path: tuple[str, ...] = ()) -> dict[str, tuple[tuple[str, ...], Any, dict]]:
-    out: dict[str, tuple[tuple[str, ...], Any, dict]] = {}
-    for f in dataclasses.fields(obj):
-        value = getattr(obj, f.name)
-        if dataclasses.is_dataclass(value) and not isinstance(value, type):
-            out.update(_leaves(value, (*path, f.name)))
-        elif "unit" in f.metadata:
-            out[f.name] = ((*path, f.name), value, dict(f.metadata))
-    return out
-
-
-def _axis_leaves(axis: Axis) -> dict[str, tuple[tuple[str, ...], Any, dict]]:
-    leaves = _leaves(axis.params, ("params",))
-    leaves.update(_leaves(axis.config, ("config",)))
-    return leaves
-
-
-def parameter_names(axis: str) -> dict[str, tuple[float, str, str]]:
-    """Every overridable parameter of an axis: ``name -> (value, unit, description)``.
-
-    ``axis`` in ``{X, Y1, Y2, Y, Z, B, C}``; ``Y`` (the coupled gantry) adds the beam
-    parameters and accepts ``Y1.<name>`` / ``Y2.<name>`` to change one side only.
-    """
-    names = _axes_for(axis)
-    out = {n: (float(v), m["unit"], m["doc"]) for n, (_, v, m) in _axis_leaves(names[0]).items()}
-    if axis == "Y":
-        for f in dataclasses.fields(GantryParams):
-            out[f.name] = (
-                float(getattr(GEISS_GANTRY, f.name)),
-                f.metadata["unit"],
-                f.metadata["doc"],
-            )
-    return out
-
-
-def _apply(obj: Any, changes: dict[tuple[str, ...], Any]) -> Any:
-    """Replace nested fields; all changes to one record at once, so that rules between
-    fields (e.g. F_s >= F_c) are checked on the final values."""
-    direct = {p[0]: v for p, v in changes.items() if len(p) == 1}
-    for head in {p[0] for p in changes if len(p) > 1}:
-        sub = {p[1:]: v for p, v in changes.items() if len(p) > 1 and p[0] == head}
-        direct[head] = _apply(getattr(obj, head), sub)
-    return dataclasses.replace(obj, **direct)
-
-
-def _coerce(name: str, old: Any, value: float) -> Any:
-    if isinstance(old, bool):
-        if value not in (0, 1):
-            raise ValueError(f"parameter {name} = {value!r}: must be 0 or 1")
-        return bool(value)
-    if isinstance(old, int):
-        if float(value) != int(value):
-            raise ValueError(f"parameter {name} = {value!r}: must be an integer")
-        return int(value)
-    return float(value)
-
-
-def with_overrides(axis: Axis, overrides: Mapping[str, float]) -> Axis:
-    """A copy of ``axis`` with parameters changed by flat name (validated again)."""
-    leaves = _axis_leaves(axis)
-    changes: dict[tuple[str, ...], Any] = {}
-    for name, value in overrides.items():
-        if name not in leaves:
-            raise ValueError(
-                f"unknown parameter {name!r} for axis {axis.name}; valid names: "
-                + ", ".join(sorted(leaves))
-            )
-        path, old, _ = leaves[name]
-        changes[path] = _coerce(name, old, value)
-    return _apply(axis, changes) if changes else axis
-
-
-# ---- packing --------------------------------------------------------------------------------
 
 
 def _pack_axes(
@@ -386,121 +311,4 @@ def simulate(
         axes=tuple(names),
         kinds=tuple(a.kind for a in axes_t),
         gantry=tuple(gantry_pair) if gantry is not None else None,  # type: ignore[arg-type]
-    )
-
-
-# ---- named scenarios --------------------------------------------------------------------
-
-PROFILES = ("step", "ramp", "trapezoid", "sine", "triangle")
-AXIS_CHOICES = ("X", "Y1", "Y2", "Y", "Z", "B", "C")
-
-
-def _axes_for(axis: str) -> list[Axis]:
-    if axis == "Y":
-        return [GEISS_AXES[g] for g in GANTRY_AXES]
-    if axis not in GEISS_AXES:
-        raise ValueError(f"unknown axis {axis!r}; axes are {', '.join(AXIS_CHOICES)}")
-    return [GEISS_AXES[axis]]
-
-
-def _scenario_profile(
-    kind: str, profile: str, x0: float, target: float | None, v: float, a_max: float
-) -> Profile:
-    lin = kind == "linear"
-    t0 = 0.01
-    defaults = {  # end/peak position relative to the start, m | rad
-        "step": 0.01 if lin else math.radians(5.0),
-        "ramp": 0.1 if lin else math.radians(45.0),
-        "trapezoid": 0.5 if lin else math.radians(90.0),
-        "sine": 0.01 if lin else math.radians(10.0),
-        "triangle": 0.05 if lin else math.radians(30.0),
-    }
-    x1 = x0 + defaults[profile] if target is None else target
-    if x1 == x0:
-        raise ValueError(f"target = {target!r}: must differ from the start position {x0:g}")
-    if profile == "step":
-        return Step(x1, x0, t0)
-    if profile == "ramp":
-        return Ramp(x1, v, x0, t0)
-    if profile == "trapezoid":
-        return Trapezoid(x1, v, a_max, x0, t0)
-    if profile == "sine":
-        # one period from x0 up to the target and back: x0 + A (1 - cos) / 2, peak speed v
-        half = 0.5 * (x1 - x0)
-        f = min(v / (2.0 * math.pi * abs(half)), 5.0)
-        return Sine(half, f, x0 + half, t0, -0.5 * math.pi, cycles=1)
-    return Triangle(x1 - x0, v, x0, 1, t0)
-
-
-def run_scenario(
-    axis: str,
-    profile: str,
-    *,
-    target: float | None = None,
-    feed_mm_min: float | None = None,
-    duration_s: float | None = None,
-    overrides: Mapping[str, float] | None = None,
-) -> SimulationResult:
-    """One named scenario on a GEISS axis, starting at rest at the bottom of its travel.
-
-    Parameters
-    ----------
-    axis : {"X", "Y1", "Y2", "Y", "Z", "B", "C"}
-        ``Y`` is the coupled gantry (Y1 master + Y2 slave on one setpoint).
-    profile : {"step", "ramp", "trapezoid", "sine", "triangle"}
-    target : float, optional
-        End position (step, ramp, trapezoid) or peak (sine, triangle) in m | rad; default a
-        short move from the start. Linear axes start at ``x_min``, rotary axes at 0.
-    feed_mm_min : float, optional
-        Feed in mm/min (rotary axes: deg/min); default 10000 mm/min, 3600 deg/min.
-    duration_s : float, optional
-        Default: the move plus 0.5 s settling.
-    overrides : mapping, optional
-        Parameters by flat name (see :func:`parameter_names`), e.g. ``{"kv": 40,
-        "speed_feedforward": 1}``; for ``Y`` also ``Y2.<name>`` for one side.
-    """
-    if profile not in PROFILES:
-        raise ValueError(f"unknown profile {profile!r}; profiles are {', '.join(PROFILES)}")
-    axes = _axes_for(axis)
-    overrides = dict(overrides or {})
-    gantry = GEISS_GANTRY if axis == "Y" else None
-    if gantry is not None:
-        g_over = {k: overrides.pop(k) for k in list(overrides) if k in ("k_beam", "D_beam")}
-        if g_over:
-            gantry = dataclasses.replace(gantry, **{k: float(v) for k, v in g_over.items()})
-        side = {g: {} for g in GANTRY_AXES}  # type: dict[str, dict[str, float]]
-        for k in list(overrides):
-            head, _, rest = k.partition(".")
-            if rest and head in side:
-                side[head][rest] = overrides.pop(k)
-        axes = [with_overrides(with_overrides(a, overrides), side[a.name]) for a in axes]
-    else:
-        axes = [with_overrides(a, overrides) for a in axes]
-    kind = axes[0].kind
-    if feed_mm_min is None:
-        feed_mm_min = 10000.0 if kind == "linear" else 3600.0
-    if not (isinstance(feed_mm_min, int | float) and feed_mm_min > 0):
-        raise ValueError(f"feed_mm_min = {feed_mm_min!r}: must be > 0")
-    v = feed_mm_min / 60e3 if kind == "linear" else math.radians(feed_mm_min / 60.0)
-    a_max = 2.0 if kind == "linear" else 20.0  # m/s^2 | rad/s^2, chosen
-    x0 = axes[0].x_min if kind == "linear" else 0.0
-    prof = _scenario_profile(kind, profile, x0, target, v, a_max)
-    if duration_s is None:
-        duration_s = min(prof.t_end + 0.5, MAX_DURATION_S)
-    return simulate(axes, prof, duration_s, gantry=gantry)
-
-
-def warm_up() -> None:
-    """Compile (or load from cache) the kernel and every path through it: call once at start."""
-    ax = GEISS_AXES["Y1"]
-    simulate(ax, Step(0.001), 0.002)
-    simulate(ax, Step(0.001), 0.002, rigid=True, py_func=False)
-    simulate(
-        [GEISS_AXES["Y1"], GEISS_AXES["Y2"]],
-        Step(0.001),
-        0.002,
-        gantry=GEISS_GANTRY,
-        loads=[LoadTable((0.0, 0.001), (0.0, 1.0), "motor")],
-        excitation=np.zeros(20),
-        solver=SolverConfig(pwm=True),
     )

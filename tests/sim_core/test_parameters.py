@@ -11,9 +11,9 @@ import pytest
 import sim_core
 from sim_core import GEISS_AXES, SimulationError, Step, parameter_names, run_scenario, simulate
 from sim_core.control import SpeedControlConfig, kv_from_siemens, kv_to_siemens
-from sim_core.machines import MOTOR_1FK7083, RPM
+from sim_core.machines import AXIS_CHOICES, MOTOR_1FK7083, RPM
 from sim_core.pmsm import PMSMParams
-from sim_core.simulation import AXIS_CHOICES, PROFILES
+from sim_core.scenarios import PROFILES
 
 
 def test_kv_unit_conversion_eq_4_4() -> None:
@@ -72,7 +72,7 @@ def test_parameter_names_and_overrides() -> None:
 
 def test_flat_names_are_unique() -> None:
     """A flat name must reach exactly one field, or an override would be ambiguous."""
-    from sim_core.simulation import _axis_leaves
+    from sim_core.parameters import _axis_leaves
 
     def walk(obj: object, seen: dict[str, int]) -> dict[str, int]:
         for f in dataclasses.fields(obj):  # type: ignore[arg-type]
