@@ -89,10 +89,13 @@ def test_features_from_tradb_agree_with_the_instruments_hit_table(vallen) -> Non
     - counts: cycles whose peak lies within the amplitude error above of the threshold are
       seen by one path and not the other; in a ~2000-count coda that decays through the
       threshold this moved up to 28 counts here: 2 %.
-    - RMS: the instrument's RMS field is the continuous background RMS of its own RMS
-      channel (``RMSIntegTime``), not of the transient; the only noise we have is the 100 us
-      (500-sample) pre-trigger, 1.7 LSB of noise: we only check it is the same noise level
-      (within 45 %), not a few percent.
+    - RMS: the instrument's RMS field is the background noise RMS of its continuous RMS
+      measurement (``RMSIntegTime``), not of the transient (the transient's own RMS is
+      ~4 mV, the field ~5 uV). The only noise we have is the pre-trigger; its second half
+      already holds the wave's onset below threshold, so we take the first 250 samples
+      (50 us). An RMS estimate of noise of bandwidth B over T scatters by about
+      1 / sqrt(2 B T) = 16 % for B ~ 200 kHz: 35 % is 2.2 of those, not "a few percent";
+      records 1-3 agree within 5 %, record 4 within 18 %.
     """
     waves, table = vallen
     assert len(waves) == len(table) == 4
@@ -109,7 +112,7 @@ def test_features_from_tradb_agree_with_the_instruments_hit_table(vallen) -> Non
         assert hits.duration_s[0] == pytest.approx(ref.duration, abs=0.4e-6)
         assert hits.rise_time_s[0] == pytest.approx(ref.rise_time, abs=0.4e-6)
         assert hits.counts[0] == pytest.approx(ref.counts, rel=0.02)
-        assert ae.rms(x[: rec.pretrigger]) == pytest.approx(ref.rms, rel=0.45)
+        assert ae.rms(x[: rec.pretrigger // 2]) == pytest.approx(ref.rms, rel=0.35)
         # and the fast path gives the same hit as the plain one
         fast = ae.compute_features(x, fs, band_hz=(None, None), threshold=float(rec.threshold))
         assert fast.hits.start.tolist() == hits.start.tolist()
