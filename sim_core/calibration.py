@@ -1,0 +1,478 @@
+"""Calibration: fit the parameters that wear changes to a healthy trace (ch. 9, SPEC sec. 3).
+
+The model of an axis is driven by the trace's setpoint (:func:`~sim_core.residuals.replay`)
+and chosen parameters are moved until the residuals ``measured - model``, each divided by its
+signal's noise level, are least (``scipy.optimize.least_squares``, trust-region reflective,
+on parameters scaled by their initial values). Confidence intervals come from the Jacobian at
+the solution: ``cov = s^2 (J^T J)^-1`` with ``s^2 = sum(r^2) / (m - n)``.
+
+Parameters are addressed by the flat names of :func:`~sim_core.simulation.parameter_names`.
+Re-fitting later traces with the same ``params`` shows the drift of each one over time.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import optimize, stats
+
+from .machines import Axis
+from .residuals import json_safe, replay
+from .results import SimulationError
+from .simulation import with_overrides
+
+MODEL_VERSION = "axiswatch-drive-1"
+"""Version of the reference model a calibration was made with; bump it whenever the kernel,
+the reduction to the two-mass model or a preset changes what a parameter set means."""
+
+CANDIDATES = {
+    "linear": ("F_c", "sigma", "F_s", "J_M", "m_L", "k_S", "D", "kv"),
+    "rotary": ("T_f", "B_M", "F_c", "sigma", "F_s", "J_M", "J_L", "k_g", "D", "kv"),
+}
+"""Parameters that wear or setup changes, by axis kind, from which the default set is picked:
+Coulomb (``F_c``, at the motor ``T_f``), viscous (``sigma``, ``B_M``) and Stribeck (``F_s``)
+friction, inertia (``J_M``, load ``m_L`` | ``J_L``), the weakest stiffness (``k_S`` screw |
+``k_g`` gear) and its damping ratio ``D``, the position-loop gain ``kv``."""
+
+FIT_SIGNALS = ("x_L", "x_M", "e", "v_L", "w_M", "i_q", "tau_M", "tau_ref")
+"""Measured signals a calibration fits (any subset present)."""
+
+REL_SE_MAX = 0.02
+"""A candidate is identifiable if the trace, at its noise level, fixes it to this relative
+standard error (a priori, jointly with the parameters already chosen)."""
+
+VIF_MAX = 20.0
+"""... and its effect is not nearly a combination of the others': variance inflation factor
+``(C^-1)_ii`` of the normalised Jacobian columns at most this (R^2 <= 0.95)."""
+
+DIFF_STEP = 0.01
+"""Relative finite-difference step of the Jacobian: large enough to step over the encoder
+quantisation inside the loop, which makes the residual piecewise constant at tiny steps."""
+
+_NON_NEGATIVE = ("F_c", "F_s", "sigma", "T_f", "B_M", "k_Td", "F_gw0", "mu_gw", "c_gw")
+_BOUND = 10.0  # parameters may move within [1/10, 10] x their initial value (friction: [0, 10])
+
+Progress = Callable[[float, str], None]
+
+
+def model_fingerprint() -> str:
+    """SHA-256 (first 16 hex digits) of the model's source files, for provenance next to
+    ``MODEL_VERSION`` (shows a model edited without a version bump)."""
+    here = Path(__file__).parent
+    h = hashlib.sha256()
+    for name in ("_kernel.py", "simulation.py", "machines.py", "mechanics.py", "friction.py"):
+        h.update((here / name).read_bytes())
+    return h.hexdigest()[:16]
+
+
+RESOLUTION = {
+    "x_L": (1e-9, 1e-8),
+    "x_M": (1e-9, 1e-8),
+    "e": (1e-9, 1e-8),
+    "v_L": (1e-6, 1e-5),
+    "w_M": (1e-3, 1e-3),
+    "i_q": (1e-3, 1e-3),
+    "tau_M": (1e-3, 1e-3),
+    "tau_ref": (1e-3, 1e-3),
+}
+"""Smallest noise level a signal is weighted by, (linear, rotary) axis, SI: the resolution a
+SINUMERIK trace records it with (1 nm / 1e-8 rad, 1 um/s, 1e-3 rad/s, 1 mA, 1 mN m)."""
+
+
+def noise_level(x: np.ndarray, floor: float = 0.0) -> float:
+    """Robust white-noise standard deviation of a sampled signal (its unit).
+
+    ``sigma = 1.4826 MAD(d4 x) / sqrt(70)`` with ``d4 x`` the fourth difference: for white
+    noise ``var(d4 x) = C(8, 4) sigma^2 = 70 sigma^2``, while a smooth signal's (a settling
+    tail ``exp(-kv t)``, a ramp, a parabola) is tiny; the median ignores the minority of
+    samples near kinks and steps. At least ``floor`` and ``1e-9 max|x|``, so a noiseless or
+    quantised signal keeps a finite weight.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> t = np.linspace(0.0, 1.0, 20001)
+    >>> round(noise_level(np.sin(2 * np.pi * t) + rng.normal(0.0, 0.01, t.size)), 3)
+    0.01
+    """
+    x = np.asarray(x, dtype=float)
+    if x.size < 5 or not np.all(np.isfinite(x)):
+        raise ValueError("noise_level: at least 5 samples, all finite, are required")
+    d = np.diff(x, 4)
+    mad = float(np.median(np.abs(d - np.median(d))))
+    return max(1.4826 * mad / math.sqrt(70.0), floor, 1e-9 * float(np.max(np.abs(x))), 1e-300)
+
+
+def parameter_values(axis: Axis) -> dict[str, float]:
+    """Current value of every flat-named parameter of ``axis`` (SI)."""
+
+    def walk(obj: Any) -> dict[str, float]:
+        out: dict[str, float] = {}
+        for f in dataclasses.fields(obj):
+            v = getattr(obj, f.name)
+            if dataclasses.is_dataclass(v) and not isinstance(v, type):
+                out.update(walk(v))
+            elif "unit" in f.metadata:
+                out[f.name] = float(v)
+        return out
+
+    return {**walk(axis.params), **walk(axis.config)}
+
+
+@dataclass(frozen=True)
+class CalibrationResult:
+    """Fitted parameters of one axis on one trace, SI, by flat name.
+
+    ``values`` fitted, ``initial`` the start, ``stderr`` standard errors, ``ci95`` 95 %
+    intervals ``(lo, hi)``; ``cost = 0.5 sum(r^2)`` of the noise-weighted residuals at the
+    solution; ``residual_rms`` (and ``residual_rms_initial``) per signal in its SI unit;
+    ``noise`` the level each signal was weighted by; ``selection`` why each candidate was or
+    was not fitted (empty when ``params`` were given); ``overrides`` what to pass to
+    ``with_overrides`` for the calibrated model (``axis``), with a tied ``F_s``.
+    """
+
+    axis: Axis = field(repr=False)
+    params: tuple[str, ...]
+    values: dict[str, float]
+    initial: dict[str, float]
+    stderr: dict[str, float]
+    ci95: dict[str, tuple[float, float]]
+    correlation: np.ndarray = field(repr=False)
+    cost: float
+    residual_rms: dict[str, float]
+    residual_rms_initial: dict[str, float]
+    noise: dict[str, float]
+    signals: tuple[str, ...]
+    n_samples: int
+    n_evaluations: int
+    success: bool
+    message: str
+    selection: dict[str, dict[str, Any]]
+    overrides: dict[str, float]
+    model_version: str = MODEL_VERSION
+    model_fingerprint: str = field(default_factory=model_fingerprint)
+
+    def to_payload(self) -> dict[str, Any]:
+        """A JSON-safe dict (NaN/inf as None) of everything but the Axis object."""
+        return dict(
+            json_safe(
+                {
+                    "axis": self.axis.name,
+                    "params": list(self.params),
+                    "values": self.values,
+                    "initial": self.initial,
+                    "stderr": self.stderr,
+                    "ci95": {k: list(v) for k, v in self.ci95.items()},
+                    "correlation": self.correlation,
+                    "overrides": self.overrides,
+                    "cost": self.cost,
+                    "residual_rms": self.residual_rms,
+                    "residual_rms_initial": self.residual_rms_initial,
+                    "noise": self.noise,
+                    "signals": list(self.signals),
+                    "n_samples": self.n_samples,
+                    "n_evaluations": self.n_evaluations,
+                    "success": self.success,
+                    "message": self.message,
+                    "selection": self.selection,
+                    "model_version": self.model_version,
+                    "model_fingerprint": self.model_fingerprint,
+                }
+            )
+        )
+
+
+def _overrides(initial: Mapping[str, float], values: Mapping[str, float]) -> dict[str, float]:
+    """Overrides for ``values``; a fitted Coulomb level drags an unfitted Stribeck level
+    along (keeping ``F_s / F_c``), a fitted one is kept ``>= F_c``."""
+    out = dict(values)
+    if "F_c" in out and "F_s" in initial:
+        if "F_s" in out:
+            out["F_s"] = max(out["F_s"], out["F_c"])
+        elif initial["F_c"] > 0.0:
+            out["F_s"] = out["F_c"] * initial["F_s"] / initial["F_c"]
+        else:
+            out["F_s"] = max(initial["F_s"], out["F_c"])
+    return out
+
+
+def _fit_signals(axis: Axis, measured: Mapping[str, np.ndarray]) -> list[str]:
+    """Measured signals to fit, without duplicates: ``x_L`` (``x_M`` on a motor-encoder
+    axis) is the same measurement as ``e`` and is dropped then; of the torque-producing
+    signals only the first of ``i_q``, ``tau_M``, ``tau_ref`` is kept (the drive computes
+    ``tau_M`` from ``i_q``; the current loop makes ``i_q`` follow ``tau_ref``)."""
+    sig = [s for s in FIT_SIGNALS if s in measured]
+    pos = "x_L" if axis.params.encoder.direct else "x_M"
+    if "e" in sig and pos in sig:
+        sig.remove(pos)
+    for torque in ("tau_M", "tau_ref"):
+        if torque in sig and any(s in sig for s in ("i_q", "tau_M") if s != torque):
+            sig.remove(torque)
+    if not sig:
+        raise ValueError(f"measured: none of the fitted signals {FIT_SIGNALS} is present")
+    return sig
+
+
+class _Problem:
+    """Noise-weighted residuals as a function of the scaled parameters ``u = p / scale``."""
+
+    def __init__(
+        self,
+        axis: Axis,
+        t: np.ndarray,
+        x_ref: np.ndarray,
+        meas: Mapping[str, np.ndarray],
+        noise: Mapping[str, float],
+        x_start: float,
+        initial: Mapping[str, float],
+        on_eval: Callable[[], None],
+    ) -> None:
+        self.axis, self.t, self.x_ref, self.x_start = axis, t, x_ref, x_start
+        self.meas, self.noise, self.initial, self.on_eval = meas, noise, initial, on_eval
+        self.n_eval = 0
+        self.penalty: float | None = None
+
+    def model(self, values: Mapping[str, float]) -> dict[str, np.ndarray]:
+        ax = with_overrides(self.axis, _overrides(self.initial, values))
+        res = replay(ax, self.t, self.x_ref, x_start=self.x_start)
+        return {s: res.signal(s) for s in self.meas}
+
+    def residuals(self, names: Sequence[str], scale: np.ndarray, u: np.ndarray) -> np.ndarray:
+        self.n_eval += 1
+        self.on_eval()
+        values = {n: float(v) for n, v in zip(names, u * scale, strict=True)}
+        try:
+            mod = self.model(values)
+        except (SimulationError, ValueError):
+            # a trial point outside the stable / valid region: a big, flat cost sends the
+            # trust region back; the residual length stays fixed as least_squares needs
+            m = sum(v.size for v in self.meas.values())
+            return np.full(m, self.penalty if self.penalty is not None else 1e6)
+        r = np.concatenate([(self.meas[s] - mod[s]) / self.noise[s] for s in self.meas])
+        if self.penalty is None:
+            self.penalty = 10.0 * float(np.max(np.abs(r))) + 1.0
+        return r
+
+
+def _jacobian(f: Callable[[np.ndarray], np.ndarray], u: np.ndarray, r0: np.ndarray) -> np.ndarray:
+    J = np.empty((r0.size, u.size))
+    for i in range(u.size):
+        h = DIFF_STEP * max(1.0, abs(u[i]))
+        du = u.copy()
+        du[i] += h
+        J[:, i] = (f(du) - r0) / h
+    return J
+
+
+def _ar1_factor(r: np.ndarray) -> float:
+    """Long-run variance factor ``(1 + rho) / (1 - rho)`` of the lag-1 autocorrelation
+    ``rho`` (clipped to [0, 0.99]) of a residual block."""
+    s2 = float(np.mean(r * r))
+    if r.size <= 2 or s2 == 0.0:
+        return 1.0
+    rho = float(np.clip(np.mean(r[1:] * r[:-1]) / s2, 0.0, 0.99))
+    return (1.0 + rho) / (1.0 - rho)
+
+
+def _covariance(J: np.ndarray, r: np.ndarray, splits: np.ndarray, n: int) -> np.ndarray:
+    """Covariance of the scaled parameters: ``s^2 (J^T J)^-1``, made robust per signal.
+
+    Each signal block ``k`` gets its own residual variance ``s_k^2 = mean(r_k^2)`` (a
+    misjudged noise level then does not skew the intervals) times the long-run factor
+    ``f_k`` of :func:`_ar1_factor` (residuals of a simulated loop are not white: in-loop
+    quantisation and slow model error correlate them):
+    ``cov = m / (m - n) A^-1 (sum_k s_k^2 f_k J_k^T J_k) A^-1`` with ``A = J^T J``.
+    For white residuals of one variance this is ``s^2 (J^T J)^-1``.
+    """
+    A_inv = np.linalg.pinv(J.T @ J)
+    B = np.zeros_like(A_inv)
+    for Jk, rk in zip(np.split(J, splits), np.split(r, splits), strict=True):
+        B += float(np.mean(rk * rk)) * _ar1_factor(rk) * (Jk.T @ Jk)
+    m = r.size
+    return m / max(m - n, 1) * (A_inv @ B @ A_inv)
+
+
+def _rel_se_vif(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A priori relative standard errors (s = 1) and variance inflation factors."""
+    cov = np.linalg.pinv(J.T @ J)
+    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    norm = np.linalg.norm(J, axis=0)
+    if np.any(norm == 0.0):
+        return np.where(norm == 0.0, np.inf, se), np.where(norm == 0.0, np.inf, 1.0)
+    Jn = J / norm
+    vif = np.diag(np.linalg.pinv(Jn.T @ Jn))
+    return se, vif
+
+
+def _select(
+    prob: _Problem, cands: Sequence[str], initial: Mapping[str, float]
+) -> tuple[list[str], dict[str, dict[str, Any]]]:
+    """Greedy forward selection, most sensitive first, of identifiable candidates."""
+    scale = np.array([abs(initial[c]) or 1.0 for c in cands])
+    u0 = np.array([initial[c] for c in cands]) / scale
+
+    def f(u: np.ndarray) -> np.ndarray:
+        return prob.residuals(cands, scale, u)
+
+    J = _jacobian(f, u0, f(u0))
+    norms = np.linalg.norm(J, axis=0)
+    chosen: list[int] = []
+    info: dict[str, dict[str, Any]] = {}
+    for i in np.argsort(-norms):
+        trial = [*chosen, int(i)]
+        se, vif = _rel_se_vif(J[:, trial])
+        ok = bool(np.all(se <= REL_SE_MAX) and np.all(vif <= VIF_MAX))
+        if ok:
+            chosen = trial
+        why = "fitted" if ok else ("insensitive" if se[-1] > REL_SE_MAX else "confounded")
+        if not ok and se[-1] <= REL_SE_MAX and vif[-1] <= VIF_MAX:
+            why = "confounds a fitted parameter"
+        info[cands[i]] = {
+            "rel_se_apriori": float(se[-1]),
+            "vif": float(vif[-1]),
+            "sensitivity": float(norms[i]),
+            "decision": why,
+        }
+    return [cands[i] for i in sorted(chosen)], info
+
+
+def calibrate(
+    axis: Axis,
+    t: np.ndarray,
+    x_ref: np.ndarray,
+    measured: Mapping[str, np.ndarray],
+    *,
+    params: Sequence[str] | None = None,
+    x_start: float | None = None,
+    progress: Progress | None = None,
+    noise: Mapping[str, float] | None = None,
+    max_nfev: int = 40,
+) -> CalibrationResult:
+    """Fit parameters of ``axis`` so that the model replays ``measured`` best.
+
+    Parameters
+    ----------
+    axis : Axis
+        Start model (a preset or an earlier calibration), also fixes everything not fitted.
+    t, x_ref : ndarray
+        Trace time stamps (s) and set position (m | rad); see :func:`replay`.
+    measured : mapping
+        Signal name -> array on ``t`` (SI), names of ``FIT_SIGNALS``; others are ignored.
+    params : sequence of str, optional
+        Flat parameter names to fit. Default: the identifiable ``CANDIDATES`` of the axis
+        kind on this trace -- a forward selection, most sensitive first, keeping a
+        candidate when the a priori relative standard error of every chosen parameter
+        stays <= ``REL_SE_MAX`` and every variance inflation factor <= ``VIF_MAX``
+        (costs one simulation per candidate).
+    x_start : float, optional
+        Start position, m | rad; default the first measured position (``x_L``, ``x_M`` or
+        ``x_ref - e``), else ``x_ref[0]``.
+    progress : callable, optional
+        ``progress(fraction, message)``, fraction in [0, 1], called per simulation.
+    noise : mapping, optional
+        Noise standard deviation per signal (SI); default :func:`noise_level` of each.
+    max_nfev : int
+        At most this many least-squares steps (each costs ``1 + len(params)`` simulations).
+
+    Raises
+    ------
+    ValueError
+        Unknown parameter, no fitted signal, bad trace.
+    """
+    t = np.asarray(t, dtype=float)
+    x_ref = np.asarray(x_ref, dtype=float)
+    sig = _fit_signals(axis, measured)
+    meas = {s: np.asarray(measured[s], dtype=float) for s in sig}
+    for s, v in meas.items():
+        if v.shape != t.shape or not np.all(np.isfinite(v)):
+            raise ValueError(f"measured[{s!r}]: must be finite with the shape of t {t.shape}")
+    col = 0 if axis.kind == "linear" else 1
+    sigma = {
+        s: float(noise[s]) if noise and s in noise else noise_level(v, RESOLUTION[s][col])
+        for s, v in meas.items()
+    }
+    if x_start is None:
+        if "x_L" in measured or "x_M" in measured:
+            x_start = float(np.asarray(measured["x_L" if "x_L" in measured else "x_M"])[0])
+        elif "e" in measured:
+            x_start = float(x_ref[0] - np.asarray(measured["e"])[0])
+    x0 = float(x_ref[0]) if x_start is None else float(x_start)
+    allv = parameter_values(axis)
+    cands = list(params) if params is not None else list(CANDIDATES[axis.kind])
+    unknown = [p for p in cands if p not in allv]
+    if unknown:
+        raise ValueError(f"params: unknown parameters {unknown} for axis {axis.name}")
+    if len(set(cands)) != len(cands) or not cands:
+        raise ValueError(f"params: {cands!r} must be distinct, at least one")
+    initial = {p: allv[p] for p in allv}
+
+    n_guess = [0, len(cands) + 1 if params is None else 0, max_nfev * (len(cands) + 1)]
+
+    def tick() -> None:
+        n_guess[0] += 1
+        if progress is not None:
+            total = n_guess[1] + n_guess[2]
+            progress(min(0.95, n_guess[0] / total), f"simulation {n_guess[0]}")
+
+    prob = _Problem(axis, t, x_ref, meas, sigma, x0, initial, tick)
+    selection: dict[str, dict[str, Any]] = {}
+    if params is None:
+        cands, selection = _select(prob, cands, initial)
+        if not cands:
+            raise ValueError("calibrate: no candidate parameter is identifiable from this trace")
+        n_guess[2] = max_nfev * (len(cands) + 1)
+    names = tuple(cands)
+    scale = np.array([abs(initial[p]) or 1.0 for p in names])  # u = p / scale, 1 at the start
+    u0 = np.array([1.0 if initial[p] else 0.0 for p in names])
+    lo = np.array([0.0 if p in _NON_NEGATIVE else 1.0 / _BOUND for p in names])
+    hi = np.full(len(names), _BOUND)
+
+    def f(u: np.ndarray) -> np.ndarray:
+        return prob.residuals(names, scale, u)
+
+    r_init = f(u0)
+    fit = optimize.least_squares(
+        f, u0, bounds=(lo, hi), method="trf", diff_step=DIFF_STEP, x_scale=1.0, max_nfev=max_nfev
+    )
+    splits = np.cumsum([v.size for v in meas.values()])[:-1]
+    cov_u = _covariance(np.asarray(fit.jac), fit.fun, splits, len(names))
+    sd = np.sqrt(np.maximum(np.diag(cov_u), 0.0))
+    corr = cov_u / np.outer(np.maximum(sd, 1e-300), np.maximum(sd, 1e-300))
+    se = dict(zip(names, (sd * scale).tolist(), strict=True))
+    q = float(stats.t.ppf(0.975, max(fit.fun.size - len(names), 1)))
+    values = dict(zip(names, (fit.x * scale).tolist(), strict=True))
+
+    def rms(r: np.ndarray) -> dict[str, float]:
+        parts = zip(meas, np.split(r, splits), strict=True)
+        return {s: float(np.sqrt(np.mean((p * sigma[s]) ** 2))) for s, p in parts}
+
+    if progress is not None:
+        progress(1.0, "done")
+    over = _overrides(initial, values)
+    return CalibrationResult(
+        axis=with_overrides(axis, over),
+        overrides=over,
+        params=names,
+        values=values,
+        initial={p: initial[p] for p in names},
+        stderr=se,
+        ci95={p: (values[p] - q * se[p], values[p] + q * se[p]) for p in names},
+        correlation=corr,
+        cost=float(fit.cost),
+        residual_rms=rms(fit.fun),
+        residual_rms_initial=rms(r_init),
+        noise=sigma,
+        signals=tuple(sig),
+        n_samples=int(t.size),
+        n_evaluations=prob.n_eval,
+        success=bool(fit.success),
+        message=str(fit.message),
+        selection=selection,
+    )
