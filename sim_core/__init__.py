@@ -49,6 +49,7 @@ from .analytic import (
     two_mass_frequencies,
     velocity_loop_T_v,
 )
+from .calibration import MODEL_VERSION, CalibrationResult, calibrate
 from .control import (
     AxisConfig,
     CurrentControlConfig,
@@ -71,6 +72,7 @@ from .profiles import (
     Trapezoid,
     Triangle,
 )
+from .residuals import Comparison, compare, move_metrics, replay, residual_metrics
 from .results import SimulationError, SimulationResult
 from .scenarios import run_scenario, warm_up
 from .simulation import simulate
@@ -79,10 +81,13 @@ __all__: list[str] = [
     # drive model (sim_core.simulation, .scenarios, .parameters, .machines, .profiles, ...)
     "GEISS_AXES",
     "GEISS_GANTRY",
+    "MODEL_VERSION",
     "AEFeatures",  # acoustic emission: sim_core.ae (its full list is sim_core.ae.__all__)
     "Axis",
     "AxisConfig",
     "AxisParams",
+    "CalibrationResult",
+    "Comparison",
     "CurrentControlConfig",
     "G01Moves",
     "GantryParams",
@@ -100,12 +105,17 @@ __all__: list[str] = [
     "Trapezoid",
     "Triangle",
     "ae",
+    "calibrate",
+    "compare",
     "compute_features",
     "kv_bound",
     "kv_from_siemens",
     "kv_to_siemens",
+    "move_metrics",
     "parameter_names",
     "position_loop_tf",
+    "replay",
+    "residual_metrics",
     "run_scenario",
     "simulate",
     "two_mass_frequencies",
