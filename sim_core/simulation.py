@@ -199,6 +199,8 @@ def simulate(
     gantry : GantryParams, optional
         Couple the two axes named in ``gantry_pair`` (master, slave) through the beam; the
         master's measured position closes both position loops.
+    gantry_pair : (str, str)
+        Names of the gantry's master and slave axes, default ``("Y1", "Y2")``.
     solver : SolverConfig, optional
         Rates, sub-steps, PWM, recording period.
     excitation : ndarray, optional
