@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import cmath
 import math
 
 import numpy as np
@@ -37,6 +38,6 @@ def test_amplitude_invariant_balanced_set(X: float, theta: float, phi: float) ->
     tw = 2 * math.pi / 3
     abc = [X * math.cos(theta + phi - k * tw) for k in range(3)]
     d, q, z = abc_to_dq(*abc, theta)
-    assert math.hypot(d, q) == __import__("pytest").approx(X, rel=1e-12)
-    assert math.atan2(q, d) == __import__("pytest").approx(phi, abs=1e-9)
+    # the dq vector d + jq is X exp(j phi): length X, angle phi (no wrap-around issue)
+    assert abs(complex(d, q) - X * cmath.exp(1j * phi)) < 1e-9 * X
     assert abs(z) < 1e-9 * X
