@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import json
 import math
 
@@ -10,6 +11,7 @@ import pytest
 from scipy.optimize import brentq
 
 from sim_core import GEISS_AXES, SolverConfig, Trapezoid, simulate
+from sim_core.calibration import calibrate
 from sim_core.profiles import Sampled
 from sim_core.residuals import compare, move_metrics, replay, residual_metrics
 
@@ -284,3 +286,12 @@ def test_compare_rejects_unknown_and_misshapen_signals() -> None:
         compare(t, {"position": t}, model)
     with pytest.raises(ValueError, match=r"measured\['i_q'\]: shape"):
         compare(t, {"i_q": t[:-1]}, model)
+
+
+@pytest.mark.parametrize(
+    "fn", [replay, compare, move_metrics, residual_metrics, calibrate], ids=lambda f: f.__name__
+)
+def test_every_parameter_is_documented(fn) -> None:
+    doc = inspect.getdoc(fn) or ""
+    for name in inspect.signature(fn).parameters:
+        assert f"{name} :" in doc, f"{fn.__name__}: parameter {name!r} undocumented"
