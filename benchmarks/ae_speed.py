@@ -11,7 +11,9 @@ in the same process, interleaved so machine load hits them alike:
   for RMS, energy, signal strength and per-hit amplitude, duration, rise time, counts.
 
 Prints medians and, last, ``RESULT xrt_full=<x> xrt_scipy_baseline=<x>
-xrt_vallenae_baseline=<x>`` (x real time = record duration / compute time per record).
+xrt_vallenae_baseline=<x>`` (x real time = record duration / CPU time per record of this
+single-threaded process, i.e. on one core; wall-clock figures are printed beside them, and
+on a shared machine they also count the time other processes held the core).
 Then a 1,000-capture batch through ``compute_features`` with a progress line on stderr.
 
 Run: ``.venv/bin/python benchmarks/ae_speed.py [--records 20] [--repeats 7] [--batch 1000]``
@@ -128,11 +130,14 @@ def vallenae_baseline(x: np.ndarray) -> object:
     return stats, rms10, bands, hits, env
 
 
-def time_per_record(fn: Callable[[np.ndarray], object], records: list[np.ndarray]) -> float:
-    t0 = time.perf_counter()
+def time_per_record(
+    fn: Callable[[np.ndarray], object], records: list[np.ndarray]
+) -> tuple[float, float]:
+    """Wall-clock and CPU seconds per record (CPU: this process only, i.e. one core)."""
+    t0, c0 = time.perf_counter(), time.process_time()
     for x in records:
         fn(x)
-    return (time.perf_counter() - t0) / len(records)
+    return (time.perf_counter() - t0) / len(records), (time.process_time() - c0) / len(records)
 
 
 def progress_line(done: int, total: int, t0: float) -> None:
@@ -175,30 +180,42 @@ def main() -> None:
     runs = {**pipelines, **variants}
     for fn in runs.values():
         fn(records[0])
-    times: dict[str, list[float]] = {k: [] for k in runs}
+    wall: dict[str, list[float]] = {k: [] for k in runs}
+    cpu: dict[str, list[float]] = {k: [] for k in runs}
     for _ in range(args.repeats):  # interleaved: a load spike hits every pipeline alike
         for name, fn in runs.items():
-            times[name].append(time_per_record(fn, records))
+            w, c = time_per_record(fn, records)
+            wall[name].append(w)
+            cpu[name].append(c)
     duration = N / FS
-    xrt = {k: duration / statistics.median(v) for k, v in times.items()}
+    # CPU time of this single-threaded process is the one-core cost; on a shared machine
+    # the wall clock also counts the time other processes held the core
+    xrt = {k: duration / statistics.median(v) for k, v in cpu.items()}
+    xrt_wall = {k: duration / statistics.median(v) for k, v in wall.items()}
     print(
         f"{len(records)} records of {N} samples at {FS / 1e6:g} MHz ({1e3 * duration:.1f} ms),"
         f" median of {args.repeats} interleaved rounds in one process:"
     )
-    for k, v in times.items():
-        print(f"  {k:24s} {1e3 * statistics.median(v):7.3f} ms/record {xrt[k]:7.1f}x real time")
+    print(f"  {'':24s} {'CPU ms':>8s} {'x real time':>12s} {'wall ms':>8s} {'x (wall)':>9s}")
+    for k in runs:
+        print(
+            f"  {k:24s} {1e3 * statistics.median(cpu[k]):8.3f} {xrt[k]:12.1f}"
+            f" {1e3 * statistics.median(wall[k]):8.3f} {xrt_wall[k]:9.1f}"
+        )
     print(f"full / scipy_baseline speed ratio {xrt['full'] / xrt['scipy_baseline']:.1f}")
 
     if args.batch:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         batch = [records[i % len(records)] for i in range(args.batch)]
-        results = ae.compute_features_many(
+        n_hits = 0
+        for f in ae.iter_features(
             batch, FS, threshold=THRESHOLD, progress=lambda d, n: progress_line(d, n, t0)
-        )
-        elapsed = time.perf_counter() - t0
+        ):
+            n_hits += f.hits.start.size  # results are stored, then dropped, as a job would
+        elapsed, cpu_s = time.perf_counter() - t0, time.process_time() - c0
         print(
-            f"batch of {len(results)} captures: {elapsed:.2f} s, "
-            f"{len(results) * duration / elapsed:.1f}x real time"
+            f"batch of {len(batch)} captures ({n_hits} hits): {elapsed:.2f} s wall, "
+            f"{cpu_s:.2f} s CPU, {len(batch) * duration / cpu_s:.1f}x real time (CPU)"
         )
     print(
         f"RESULT xrt_full={xrt['full']:.1f} xrt_scipy_baseline={xrt['scipy_baseline']:.1f} "

@@ -16,7 +16,14 @@ dB_AE (re 1 uV) and Vallen eu (1e-14 V^2 s) only in names that say so.
 """
 
 from sim_core.ae.envelope import envelope, envelope_peaks
-from sim_core.ae.features import UNITS, AEFeatures, compute_features, compute_features_many, warm_up
+from sim_core.ae.features import (
+    UNITS,
+    AEFeatures,
+    compute_features,
+    compute_features_many,
+    iter_features,
+    warm_up,
+)
 from sim_core.ae.filters import (
     BAND_HZ,
     NYQUIST_FRACTION,
@@ -102,6 +109,7 @@ __all__ = [
     "fft_length",
     "highpass",
     "hit_bounds",
+    "iter_features",
     "max_rate_of_change",
     "mean",
     "nut_position",

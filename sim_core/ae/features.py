@@ -7,7 +7,7 @@ and :mod:`~sim_core.ae.envelope` on ``bandpass(x, method="fft")``; the tests hol
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from functools import lru_cache
 from typing import Any, NamedTuple
 
@@ -209,7 +209,6 @@ def compute_features(
     a = a.astype(dtype, copy=False)
     n = a.size
     lo, hi = effective_band(fs, *band_hz)
-    offset = float(np.mean(a, dtype=np.float64))
     nf = fft_length(n)
     step = envelope_step if keep_envelope else 1
     if n == nf and n % step == 0:
@@ -217,6 +216,7 @@ def compute_features(
     else:  # zero-padded to a fast length that the envelope step divides
         n_fft = step * scipy.fft.next_fast_len(-(-n // step), real=step == 1)
     spec = scipy.fft.rfft(a, n=n_fft)
+    offset = float(spec[0].real) / n  # the 0 Hz bin is the sum (zero padding adds nothing)
     spec_nf = spec if n_fft == nf else scipy.fft.rfft(a[:nf])
     bands = band_energies_from_rfft(spec_nf, fs=fs, nf=nf, width_hz=band_width_hz, remove_mean=True)
 
@@ -232,7 +232,9 @@ def compute_features(
         yh = np.ascontiguousarray(scipy.fft.irfft(hil, n=n_fft, overwrite_x=True)[:n])
     elif keep_envelope:
         env = _envelope_folded(spec, n_fft, step)[: -(-n // step)]
-    mu = float(np.mean(y, dtype=np.float64))
+    # the gain removes the 0 Hz bin: y sums to 0 over the transform length, so its mean is 0
+    # (to rounding) unless zero padding cut part of it off
+    mu = 0.0 if n_fft == n else float(np.mean(y, dtype=np.float64))
 
     w = window_samples(fs, window_s)
     sum_sq, sum_abs, m2, m3, m4, y_max, y_min, max_step, rms_win, env_full = _kernels.moments_pass(
@@ -329,14 +331,17 @@ def warm_up() -> None:
         compute_features(rng.standard_normal(4096).astype(dtype), 1e6, threshold=1.0)
 
 
-def compute_features_many(
+def iter_features(
     records: Sequence[ArrayLike],
     fs: float,
     *,
     progress: Callable[[int, int], None] | None = None,
     **kwargs: Any,
-) -> list[AEFeatures]:
-    """:func:`compute_features` for each record of a batch, reporting progress.
+) -> Iterator[AEFeatures]:
+    """:func:`compute_features` of each record of a batch in turn, reporting progress.
+
+    A generator: a long batch need not hold every envelope at once (1,000 full-rate
+    envelopes of 131072 float32 samples are 0.5 GB).
 
     Parameters
     ----------
@@ -348,9 +353,18 @@ def compute_features_many(
         Passed to :func:`compute_features`.
     """
     total = len(records)
-    out = []
     for i, x in enumerate(records):
-        out.append(compute_features(x, fs, **kwargs))
+        yield compute_features(x, fs, **kwargs)
         if progress is not None:
             progress(i + 1, total)
-    return out
+
+
+def compute_features_many(
+    records: Sequence[ArrayLike],
+    fs: float,
+    *,
+    progress: Callable[[int, int], None] | None = None,
+    **kwargs: Any,
+) -> list[AEFeatures]:
+    """The list of :func:`iter_features` (``records``, ``fs`` in Hz, ``progress``, ``kwargs``)."""
+    return list(iter_features(records, fs, progress=progress, **kwargs))
