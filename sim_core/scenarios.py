@@ -20,6 +20,9 @@ __all__ = ["AXIS_CHOICES", "PROFILES", "run_scenario", "warm_up"]
 PROFILES = ("step", "ramp", "trapezoid", "sine", "triangle")
 """Profile names a scenario accepts."""
 
+MAX_RECORDS = 20_000
+"""Most recorded samples per signal of a named scenario (the recording period grows)."""
+
 
 def _scenario_profile(
     kind: str, profile: str, x0: float, target: float | None, v: float, a_max: float
@@ -76,6 +79,14 @@ def run_scenario(
     overrides : mapping, optional
         Parameters by flat name (see :func:`parameter_names`), e.g. ``{"kv": 40,
         "speed_feedforward": 1}``; for ``Y`` also ``Y2.<name>`` for one side.
+
+    Examples
+    --------
+    >>> from sim_core import run_scenario
+    >>> r = run_scenario("Y", "trapezoid", target=0.5, feed_mm_min=30000)
+    >>> cols = r.columns(max_points=1000)
+    >>> "skew_um" in cols and "Y2_following_error_um" in cols and len(cols["t_s"]) <= 1000
+    True
     """
     if profile not in PROFILES:
         raise ValueError(f"unknown profile {profile!r}; profiles are {', '.join(PROFILES)}")
@@ -105,7 +116,11 @@ def run_scenario(
     prof = _scenario_profile(kind, profile, x0, target, v, a_max)
     if duration_s is None:
         duration_s = min(prof.t_end + 0.5, MAX_DURATION_S)
-    return simulate(axes, prof, duration_s, gantry=gantry)
+    # record every 1 ms, coarser for long windows: at most MAX_RECORDS samples per signal
+    T_c = SolverConfig().T_c
+    n_dec = max(round(1e-3 / T_c), math.ceil(duration_s / MAX_RECORDS / T_c))
+    solver = SolverConfig(T_rec=n_dec * T_c)
+    return simulate(axes, prof, duration_s, gantry=gantry, solver=solver)
 
 
 def warm_up() -> None:

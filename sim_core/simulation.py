@@ -217,6 +217,13 @@ def simulate(
         Bad input, naming the field.
     SimulationError
         A state diverged; the message names the axis, the state and the time.
+
+    Examples
+    --------
+    >>> from sim_core import GEISS_AXES, Ramp, simulate
+    >>> r = simulate(GEISS_AXES["Y1"], Ramp(target=0.2, v=0.25), 1.0)
+    >>> round(float(r.e.max()) * 1e3, 2)  # following error v / kv in mm: 0.25 m/s / 25 1/s
+    10.0
     """
     solver = solver or SolverConfig()
     axes_t: tuple[Axis, ...] = (axes,) if isinstance(axes, Axis) else tuple(axes)

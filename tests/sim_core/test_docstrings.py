@@ -67,3 +67,13 @@ def test_modules_cite_the_thesis_equations() -> None:
         src = inspect.getsource(mod)
         for eq in eqs:
             assert f"eq. {eq}" in src, (mod.__name__, eq)
+
+
+def test_examples_run() -> None:
+    import doctest
+
+    from sim_core import scenarios, simulation
+
+    for mod in (simulation, scenarios):
+        failed, tried = doctest.testmod(mod, optionflags=doctest.ELLIPSIS)
+        assert tried > 0 and failed == 0, mod.__name__
