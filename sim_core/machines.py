@@ -309,6 +309,13 @@ def _rotary_axis(
 # Travels: sec. 4.3 (X 2450 mm, Y 1502 mm, Z 700 mm). Screw lengths: travel + 0.6 m, chosen
 # (nut length, end bearings, overtravel). Loads: Table C-8/C-9 (X 8 kg / 0.0058 kg m^2,
 # Y 50 kg / 0.008, Z 30 kg / 0.007; gantry 500 kg shared by Y1 and Y2).
+# Coulomb friction F_c: chosen (the thesis has no measured value; roughly nut preload drag +
+# seals, larger for the heavy gantry sides); a calibration on a healthy trace replaces it.
+# Table C-8's "friction coefficient 0.08" belongs to Simscape's constant-efficiency lead-screw
+# block (a sliding screw): read as a ballscrew it would mean an efficiency of 0.78 at a 15 deg
+# lead angle, far below a ballscrew's 0.9+, so it is not used; the load-dependent loss is
+# the bearing term k_Td (eq. 3-50). Z has no weight force (the thesis model has none); add
+# one as a LoadTable at the load if the column is not counterbalanced.
 X = _linear_axis("X", "carriage on the beam", 2.450, 8.0, 0.0058, 2.450 + 0.6, F_c=40.0)
 Y1 = _linear_axis("Y1", "gantry master", 1.502, 50.0 + 250.0, 0.008, 1.502 + 0.6, F_c=150.0)
 Y2 = _linear_axis("Y2", "gantry slave", 1.502, 50.0 + 250.0, 0.008, 1.502 + 0.6, F_c=150.0)
