@@ -39,6 +39,19 @@ hdt_s      hit-definition time                         s
 hlt_s      hit-lockout time                            s
 energy     integral of x^2 (Vallen eu = 1e-14 V^2 s)   V^2 s
 =========  ==========================================  ==============
+
+Health and life symbols (:mod:`sim_core.uncertainty`, ``.health``, ``.life``, ``.failure_modes``):
+
+=========  ==========================================  ==============
+u, u_rel   standard uncertainty, relative (GUM)        unit, 1
+a          AE load factor RMS / baseline (Table 8-3)   1
+f_w        life load factor (Table 8-3)                1
+C_a        dynamic axial load rating (ISO 3408-5)      N
+F_m        cubic-mean axial load                       N
+n_m_rpm    time-mean nut speed (eq. 8-4)               rpm
+a_1        reliability factor (eq. 8-1)                1
+L, L_h     rating life (eq. 8-2, 8-3)                  rev, h
+=========  ==========================================  ==============
 """
 
 from . import ae
@@ -59,6 +72,28 @@ from .control import (
     kv_from_siemens,
     kv_to_siemens,
 )
+from .failure_modes import FAILURE_MODES, DebounceConfig, FailureMode, debounce, likely_causes
+from .health import (
+    LoadFactorAssessment,
+    PLBCheck,
+    SensorHealth,
+    assess_load_factor,
+    classify,
+    fit_feed_law,
+    load_factor,
+    load_factor_estimate,
+    sensor_health,
+)
+from .life import (
+    BallscrewParams,
+    Duty,
+    DutyPhase,
+    FAR_32x32,
+    basic_life,
+    duty_from_series,
+    life_hours,
+    remaining_useful_life,
+)
 from .machines import GEISS_AXES, GEISS_GANTRY, Axis, AxisParams, GantryParams
 from .parameters import parameter_names, with_overrides
 from .profiles import (
@@ -76,6 +111,12 @@ from .residuals import Comparison, compare, move_metrics, replay, residual_metri
 from .results import SimulationError, SimulationResult
 from .scenarios import run_scenario, warm_up
 from .simulation import simulate
+from .uncertainty import (
+    Estimate,
+    UncertaintyBudget,
+    confident_exceedance,
+    exceedance_probability,
+)
 
 __all__: list[str] = [
     # drive model (sim_core.simulation, .scenarios, .parameters, .machines, .profiles, ...)
@@ -122,4 +163,33 @@ __all__: list[str] = [
     "velocity_loop_T_v",
     "warm_up",
     "with_overrides",
+]
+__all__ += [
+    # health decisions (sim_core.uncertainty, .health, .life, .failure_modes)
+    "FAILURE_MODES",
+    "BallscrewParams",
+    "DebounceConfig",
+    "Duty",
+    "DutyPhase",
+    "Estimate",
+    "FAR_32x32",
+    "FailureMode",
+    "LoadFactorAssessment",
+    "PLBCheck",
+    "SensorHealth",
+    "UncertaintyBudget",
+    "assess_load_factor",
+    "basic_life",
+    "classify",
+    "confident_exceedance",
+    "debounce",
+    "duty_from_series",
+    "exceedance_probability",
+    "fit_feed_law",
+    "life_hours",
+    "likely_causes",
+    "load_factor",
+    "load_factor_estimate",
+    "remaining_useful_life",
+    "sensor_health",
 ]
