@@ -1,9 +1,12 @@
 """TiePie Multi Channel CSV: the sample file, tolerant variants, and malformed files."""
 
+import tempfile
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from backend.ingest.ae_records import read_ae, sniff_ae_kind
 from backend.ingest.errors import IngestError
@@ -137,3 +140,44 @@ def test_settings_file_gives_the_rate_for_a_bare_csv(tmp_path: Path) -> None:
     assert read_ae(bare, sample_rate_hz=fs).records[0].sample_rate_hz == 1.25e6
     with pytest.raises(IngestError, match="empty"):
         read_settings(write(tmp_path, "\n\n", "e.txt"))
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    edits=st.lists(
+        st.tuples(
+            st.integers(0, 299),
+            st.sampled_from(["drop", "dup", "text", "swap", "blank", "cut"]),
+            st.text(alphabet=';,\t.-e0123456789abc "', max_size=12),
+        ),
+        max_size=6,
+    ),
+    rate=st.one_of(st.none(), st.just(1e6)),
+)
+def test_mutated_csv_gives_only_ingest_errors(edits, rate) -> None:  # type: ignore[no-untyped-def]
+    lines = _sample_lines()[:300]
+    for at, op, text in edits:
+        at = min(at, len(lines) - 1)
+        if op == "drop" and len(lines) > 1:
+            del lines[at]
+        elif op == "dup":
+            lines.insert(at, lines[at])
+        elif op == "text":
+            lines[at] = lines[at] + text
+        elif op == "swap":
+            lines[at] = lines[at].replace(";", text[:1] or ",")
+        elif op == "blank":
+            lines[at] = ""
+        elif op == "cut":
+            lines[at] = lines[at][: len(text)]
+    with tempfile.TemporaryDirectory() as tmp:
+        p = Path(tmp) / "m.csv"
+        p.write_text("\n".join(lines))
+        try:
+            cap = read_ae(p, sample_rate_hz=rate)
+        except IngestError as e:
+            assert e.status_code in (415, 422) and e.message
+            # the parser names the problem itself, not through the catch-all wrapper
+            assert not e.message.startswith("invalid tiepie_csv file"), e.message
+        else:
+            assert cap.records and all(r.samples.size for r in cap.records)
