@@ -1,18 +1,122 @@
-// The only module that knows URLs.
+// The only module that knows URLs. Every call returns parsed JSON or throws ApiError.
 const BASE = "/api/v1";
 
-async function getJSON(path) {
-  const response = await fetch(BASE + path, { headers: { Accept: "application/json" } });
-  const body = await response.json().catch(() => ({}));
-  if (!response.ok) {
-    throw new Error(body.detail || `${response.status} ${response.statusText}`);
+/** An API error: HTTP status, the server's {detail, field} message. */
+export class ApiError extends Error {
+  constructor(status, detail, field = null) {
+    super(detail);
+    this.status = status;
+    this.field = field;
   }
-  return body;
+  /** The endpoint does not exist (yet) or has nothing for this resource. */
+  get notAvailable() { return this.status === 404 || this.status === 405 || this.status === 501; }
+}
+
+function query(params) {
+  const q = new URLSearchParams();
+  for (const [k, v] of Object.entries(params)) {
+    if (v !== undefined && v !== null && v !== "") q.set(k, String(v));
+  }
+  const s = q.toString();
+  return s ? `?${s}` : "";
+}
+
+async function request(method, path, body) {
+  const init = { method, headers: { Accept: "application/json" } };
+  if (body !== undefined) {
+    init.headers["Content-Type"] = "application/json";
+    init.body = JSON.stringify(body);
+  }
+  let response;
+  try {
+    response = await fetch(BASE + path, init);
+  } catch (e) {
+    throw new ApiError(0, `the server is unreachable (${e.message})`);
+  }
+  const data = await response.json().catch(() => ({}));
+  if (!response.ok) {
+    const detail = typeof data.detail === "string" ? data.detail : `${response.status} ${response.statusText}`;
+    throw new ApiError(response.status, detail, data.field ?? null);
+  }
+  return data;
+}
+
+const get = (path) => request("GET", path);
+const post = (path, body = {}) => request("POST", path, body);
+const enc = encodeURIComponent;
+
+/** Resolve to null instead of throwing when the endpoint answers 404/405 ("not available"). */
+export async function optional(promise) {
+  try {
+    return await promise;
+  } catch (e) {
+    if (e instanceof ApiError && e.notAvailable) return null;
+    throw e;
+  }
+}
+
+/**
+ * POST a multipart upload with XMLHttpRequest so the page can show upload progress.
+ * onProgress(fraction 0..1); resolves {status, body}; never rejects for HTTP errors.
+ */
+function uploadFile(formData, onProgress) {
+  return new Promise((resolve) => {
+    const xhr = new XMLHttpRequest();
+    xhr.open("POST", `${BASE}/uploads`);
+    xhr.setRequestHeader("Accept", "application/json");
+    xhr.responseType = "json";
+    xhr.upload.addEventListener("progress", (e) => {
+      if (e.lengthComputable) onProgress(e.loaded / e.total);
+    });
+    xhr.addEventListener("load", () => {
+      resolve({ status: xhr.status, body: xhr.response || {} });
+    });
+    xhr.addEventListener("error", () => resolve({ status: 0, body: { detail: "network error: the upload did not reach the server" } }));
+    xhr.send(formData);
+  });
 }
 
 export const api = {
-  health: () => getJSON("/health"),
-  machines: () => getJSON("/machines"),
-  uploads: (limit = 200) => getJSON(`/uploads?limit=${limit}`),
-  uploadContentUrl: (id) => `${BASE}/uploads/${id}/content`,
+  health: () => get("/health"),
+  machines: () => get("/machines"),
+  machine: (name) => get(`/machines/${enc(name)}`),
+  uploads: ({ machine, axis, limit = 200, offset } = {}) => get(`/uploads${query({ machine, axis, limit, offset })}`),
+  upload: (id) => get(`/uploads/${id}`),
+  retry: (id) => post(`/uploads/${id}/retry`),
+  editUpload: (id, body) => request("PATCH", `/uploads/${id}`, body),
+  uploadFile,
+  trace: (id, { signals, maxPoints = 2000, tMin, tMax } = {}) =>
+    get(`/uploads/${id}/trace${query({ signals: signals?.join(","), max_points: maxPoints, t_min: tMin, t_max: tMax })}`),
+  comparison: (id, maxPoints = 2000) => get(`/uploads/${id}/comparison${query({ max_points: maxPoints })}`),
+  compare: (id, body) => post(`/uploads/${id}/compare`, body),
+  jobs: ({ status, limit = 50 } = {}) => get(`/jobs${query({ status, limit })}`),
+  calibrate: (machine, axis, body) => post(`/axes/${enc(machine)}/${enc(axis)}/calibrate`, body),
+  parameters: (machine, axis) => get(`/axes/${enc(machine)}/${enc(axis)}/parameters`),
+  saveParameters: (machine, axis, body) => post(`/axes/${enc(machine)}/${enc(axis)}/parameters`, body),
+  simulate: (body) => post("/simulate", body),
+  features: (id) => get(`/uploads/${id}/features`),
+  waveform: (id, record = 0, maxPoints = 4000) => get(`/uploads/${id}/waveform${query({ record, max_points: maxPoints })}`),
+  spectrum: (id, record = 0) => get(`/uploads/${id}/spectrum${query({ record })}`),
+  aePosition: (id, record = 0) => get(`/uploads/${id}/ae-position${query({ record })}`),
+  axisHealth: (machine, axis) => get(`/machines/${enc(machine)}/axes/${enc(axis)}/health`),
+  trends: (machine, axis, { feature = "rms", direction } = {}) =>
+    get(`/machines/${enc(machine)}/axes/${enc(axis)}/trends${query({ feature, direction })}`),
+  alarms: () => get("/alarms"),
+  ackAlarm: (id) => post(`/alarms/${id}/ack`),
+  clearAlarm: (id) => post(`/alarms/${id}/clear`),
+  viewer: () => get("/viewer"),
+  viewerTrace: (uploadId) => post("/viewer/trace", { upload_id: uploadId }),
+  viewerAnimation: (body) => post("/viewer/animation", body),
+  viewerPlayback: (body) => post("/viewer/playback", body),
+  viewerHealth: (classes) => post("/viewer/health", { classes }),
+  recordings: () => get("/viewer/recordings"),
+};
+
+export const urls = {
+  uploadContent: (id) => `${BASE}/uploads/${id}/content`,
+  viser: "/viser/",
+  docs: "/docs",
+  axisView: (machine, axis, uploadId) => `#/axis/${enc(machine)}/${enc(axis)}${uploadId ? `?upload=${uploadId}` : ""}`,
+  paramsView: (machine, axis, uploadId) => `#/params/${enc(machine)}/${enc(axis)}${uploadId ? `?upload=${uploadId}` : ""}`,
+  aeView: (uploadId, record) => `#/ae?upload=${uploadId}${record ? `&record=${record}` : ""}`,
 };

@@ -1,0 +1,122 @@
+// AE view: waveform (raw, filtered, envelope), spectrum with band energies, hits, features,
+// the RMS / energy trend with baseline and x2 / x3 / x5 bands, AE along the screw.
+import { api, optional, urls } from "../api.js";
+import { aeAlongScrew, interp, spectrumChart, trendChart, waveformChart } from "../charts.js";
+import { el, errorNotice, field, healthBadge, notice, num, section, select, table } from "../dom.js";
+import { chart } from "../plot.js";
+
+const AE_KINDS = ["tiepie", "mat", "tdms", "tradb", "pridb", "wav", "npy", "ae"];
+const isAE = (u) => !u.kind.includes("trace") && AE_KINDS.some((k) => u.kind.includes(k));
+const FEATURES = [["rms", "V"], ["energy", "V² s"], ["energy_eu", "eu"], ["max", "V"], ["p2p", "V"], ["std", "V"], ["skewness", "1"], ["kurtosis", "1 (excess)"], ["asl", "dB_AE"], ["signal_strength", "V s"], ["max_rate", "V/s"], ["threshold", "V"]];
+
+export async function render(root, ctx) {
+  const uploads = (await api.uploads({ limit: 500 })).filter(isAE);
+  if (!uploads.length) { root.append(notice("No AE captures uploaded yet.")); return; }
+  const upload = uploads.find((u) => u.id === Number(ctx.query.upload)) || uploads[0];
+  const record = Number(ctx.query.record) || 0;
+  const pick = select(uploads.map((u) => [u.id, `#${u.id} ${u.machine} ${u.axis ?? ""} ${u.direction ?? ""} ${u.feed_mm_min ?? "?"} mm/min — ${u.original_filename}`]), upload.id, { id: "ae-upload" });
+  pick.addEventListener("change", () => { window.location.hash = urls.aeView(pick.value); });
+  const recPick = el("select", { id: "ae-record" });
+  recPick.addEventListener("change", () => { window.location.hash = urls.aeView(upload.id, recPick.value); });
+  const show3d = el("button", { type: "button", id: "ae-3d", disabled: true }, "Show hits in 3D");
+  const msg = el("div", { "aria-live": "polite" });
+  root.append(el("div", { class: "toolbar" }, el("h2", {}, "Acoustic emission"), field("Capture", pick), field("Record", recPick), show3d), msg);
+
+  const wave = chart("waveform-chart", "AE waveform raw, filtered and envelope");
+  const spec = chart("spectrum-chart", "AE spectrum and band energies");
+  const along = chart("ae-position-chart", "AE along the screw");
+  const trend = chart("trend-chart", "AE RMS trend with baseline and thresholds");
+  const boxes = { wave: el("div", {}, wave.node), spec: el("div", {}, spec.node), hits: el("div", { id: "hit-table" }), feats: el("div", { id: "feature-table" }), along: el("div", {}, along.node), trend: el("div", {}, trend.node), health: el("div", { id: "ae-health" }) };
+  const trendFeature = select([["rms", "RMS (V)"], ["energy", "energy (V² s)"]], "rms", { id: "trend-feature" });
+  const trendDir = select([["", "both directions"], ["+", "+"], ["-", "−"]], upload.direction ?? "", { id: "trend-direction" });
+  root.append(
+    section("Waveform", "ae-waveform", boxes.wave),
+    section("Spectrum and band energies", "ae-spectrum", boxes.spec),
+    section("Hits", "ae-hits", boxes.hits),
+    section("Features", "ae-features", boxes.feats),
+    section(`Trend of ${upload.machine} ${upload.axis ?? ""}`, "ae-trend", el("div", { class: "inline-form" }, field("Feature", trendFeature), field("Direction", trendDir)), boxes.health, boxes.trend),
+    section("AE along the screw", "ae-along", boxes.along),
+  );
+
+  const features = await optional(api.features(upload.id)).catch((e) => { msg.replaceChildren(errorNotice(e, "Features")); return null; });
+  const records = features?.records || [];
+  recPick.replaceChildren(...(records.length ? records : [{ index: 0 }]).map((r) => el("option", { value: r.index, selected: r.index === record }, `record ${r.index}${r.channel ? ` (${r.channel})` : ""}`)));
+  const rec = records.find((r) => r.index === record) || records[0];
+  if (!features) {
+    const why = upload.status === "done" ? "" : ` (upload status: ${upload.status}${upload.error ? ` — ${upload.error}` : ""})`;
+    boxes.hits.replaceChildren(notice(`No features yet${why}.`));
+    boxes.feats.replaceChildren(notice(`No features yet${why}.`));
+  } else {
+    boxes.hits.replaceChildren(hitTable(rec));
+    boxes.feats.replaceChildren(featureTable(rec, features.units));
+  }
+
+  const drawTrend = async () => {
+    if (!upload.axis) { boxes.trend.replaceChildren(notice("This capture has no axis: no trend.")); return; }
+    try {
+      const tr = await api.trends(upload.machine, upload.axis, { feature: trendFeature.value, direction: trendDir.value });
+      await trend.draw(trendChart(tr, trendFeature.value, trendFeature.value === "rms" ? "V" : "V² s"));
+    } catch (e) {
+      boxes.trend.replaceChildren(errorNotice(e, "Trend"), trend.node);
+      trend.plot.hidden = true;
+    }
+  };
+  trendFeature.addEventListener("change", drawTrend);
+  trendDir.addEventListener("change", drawTrend);
+
+  const drawHealth = async () => {
+    if (!upload.axis) return;
+    const h = await optional(api.axisHealth(upload.machine, upload.axis)).catch(() => null);
+    if (!h) { boxes.health.replaceChildren(notice("Health class and exceedance probability: no data yet.")); return; }
+    const p = h.load_factor?.p_exceed || {};
+    boxes.health.replaceChildren(el("p", {}, "class ", healthBadge(h.class), ` · load factor ${num(h.load_factor?.value, 3)} ± ${num(h.load_factor?.u, 2)} · P(> 2x) ${pct(p["2x"])}, P(> 3x) ${pct(p["3x"])}, P(> 5x) ${pct(p["5x"])}`));
+  };
+
+  await Promise.all([
+    api.waveform(upload.id, rec?.index ?? record, 4000).then((w) => wave.draw(waveformChart(w))).catch((e) => boxes.wave.replaceChildren(errorNotice(e, "Waveform"))),
+    api.spectrum(upload.id, rec?.index ?? record).then((s) => spec.draw(spectrumChart(s))).catch((e) => boxes.spec.replaceChildren(errorNotice(e, "Spectrum"))),
+    api.aePosition(upload.id, rec?.index ?? record).then(async (p) => {
+      await along.draw(aeAlongScrew(p, rec?.hits || []));
+      enable3d(show3d, upload, p, rec?.hits || [], msg);
+    }).catch((e) => boxes.along.replaceChildren(errorNotice(e, "AE along the screw"))),
+    drawTrend(),
+    drawHealth(),
+  ]);
+}
+
+const pct = (p) => (p === undefined || p === null ? "–" : `${num(100 * p, 3)} %`);
+
+function hitTable(rec) {
+  const hits = rec?.hits || [];
+  if (!hits.length) return notice("No hits above the threshold in this record.");
+  return table([
+    { label: "#", value: (h) => hits.indexOf(h) + 1 },
+    { label: "arrival (ms)", value: (h) => num(h.arrival_s * 1e3) }, { label: "amplitude (mV)", value: (h) => num(h.amplitude_v * 1e3) },
+    { label: "amplitude (dB_AE)", value: (h) => num(h.amplitude_db, 3) }, { label: "rise time (µs)", value: (h) => num(h.rise_time_s * 1e6) },
+    { label: "duration (µs)", value: (h) => num(h.duration_s * 1e6) }, { label: "counts", value: (h) => h.counts ?? "–" },
+    { label: "energy (V² s)", value: (h) => num(h.energy) },
+  ], hits.slice(0, 500), { class: "metrics" });
+}
+
+function featureTable(rec, units) {
+  if (!rec) return notice("No records.");
+  return table([{ label: "feature", value: ([k]) => k }, { label: "value", value: ([k]) => num(rec[k]) }, { label: "unit", value: ([k, u]) => units?.[k] || u }],
+    FEATURES.filter(([k]) => k in rec), { class: "metrics" });
+}
+
+/** Place the record's motion and hits on the 3D scene (nut travel from the record start). */
+function enable3d(button, upload, pos, hits, msg) {
+  if (!upload.axis || !["X", "Y1", "Y2", "Z"].includes(upload.axis) || !pos.t?.length) return;
+  button.disabled = false;
+  button.addEventListener("click", async () => {
+    const start = upload.direction === "-" ? 1.4 : 0.1; // m: where the run starts on the stroke (not recorded; chosen)
+    const x = pos.x_m.map((v) => start + v);
+    const ae_hits = hits.slice(0, 500).map((h) => ({ axis: upload.axis, position_m: interp(h.arrival_s, pos.t, x), t_s: h.arrival_s, amplitude_db: h.amplitude_db }));
+    try {
+      await api.viewerAnimation({ label: `AE upload ${upload.id}`, t_s: pos.t, axes: { [upload.axis]: x }, ae_hits });
+      msg.replaceChildren(notice(`Shown in the 3D view with ${ae_hits.length} hits. `), el("a", { href: "#/3d" }, "Open the 3D view"));
+    } catch (e) {
+      msg.replaceChildren(errorNotice(e, "3D view"));
+    }
+  });
+}

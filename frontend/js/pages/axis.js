@@ -1,0 +1,153 @@
+// Axis view: demand / measured / model overlays with residuals, metrics, parameter history,
+// Kv and loop settings as the machine has them.
+import { api, optional, urls } from "../api.js";
+import { comparisonOverlay, displayUnit, parameterHistory, traceOverlay } from "../charts.js";
+import { el, errorNotice, field, notice, num, section, select, table, when } from "../dom.js";
+import { chart } from "../plot.js";
+
+const LOOP = ["kv", "K_p_w", "K_i_w", "tau_max", "alpha_c", "f_lp", "ramp_rpm_s", "speed_feedforward", "torque_feedforward", "direct"];
+const TRACE_POINTS = 2000;
+
+export async function render(root, ctx) {
+  const machines = await api.machines();
+  const machine = machines.find((m) => m.name === ctx.path[0]) || machines[0];
+  if (!machine) {
+    root.append(notice("No machines yet."));
+    return;
+  }
+  const axis = machine.axes.find((a) => a.name === ctx.path[1]) || machine.axes.find((a) => a.name === "Y1") || machine.axes[0];
+  const traces = (await api.uploads({ machine: machine.name, axis: axis.name, limit: 200 })).filter((u) => u.kind.includes("trace"));
+  const uploadId = Number(ctx.query.upload) || traces[0]?.id;
+
+  const axisPick = select(machine.axes.map((a) => [a.name, `${a.name} — ${a.role}`]), axis.name, { id: "axis-select" });
+  axisPick.addEventListener("change", () => { window.location.hash = urls.axisView(machine.name, axisPick.value); });
+  const tracePick = select(traces.map((u) => [u.id, `#${u.id} ${u.original_filename} (${u.status})`]), uploadId, { id: "trace-select" });
+  tracePick.addEventListener("change", () => { window.location.hash = urls.axisView(machine.name, axis.name, tracePick.value); });
+  const links = uploadId ? [
+    el("a", { href: urls.paramsView(machine.name, axis.name, uploadId) }, "Open in the parameter editor"),
+    el("a", { href: `#/3d?upload=${uploadId}` }, "Show in 3D"),
+  ] : [];
+  root.append(el("div", { class: "toolbar" }, el("h2", {}, `${machine.name} ${axis.name}`), field("Axis", axisPick),
+    traces.length ? field("Trace", tracePick) : null, ...links));
+
+  const traceChart = chart("trace-chart", `${axis.name} demand and measured signals`);
+  const traceBox = el("div", {}, traceChart.node);
+  const cmpChart = chart("comparison-chart", `${axis.name} model versus measured with residuals`);
+  const cmpBox = el("div", {}, cmpChart.node);
+  const metricsBox = el("div", { id: "metrics" });
+  const historyBox = el("div", { id: "parameter-history" });
+  const loopBox = el("div", { id: "loop-settings" });
+  root.append(
+    section("Demand and measured", "trace", traceBox),
+    section("Model vs measured, residuals", "comparison", cmpBox),
+    section("Metrics", "metrics-section", metricsBox),
+    section("Parameter history (calibrations)", "history", historyBox),
+    section("Kv and loop settings", "loop", loopBox),
+  );
+
+  const tasks = [];
+  if (!uploadId) {
+    traceBox.replaceChildren(notice(`No trace of ${axis.name} uploaded yet.`));
+    cmpBox.replaceChildren(notice("No comparison without a trace."));
+    metricsBox.replaceChildren(notice("No metrics yet."));
+  } else {
+    tasks.push(drawTrace(uploadId, traceChart, traceBox));
+    tasks.push(drawComparison(uploadId, cmpChart, cmpBox, metricsBox));
+  }
+  tasks.push(drawParameters(machine.name, axis.name, historyBox, loopBox));
+  await Promise.all(tasks);
+}
+
+async function drawTrace(id, ch, box) {
+  try {
+    const trace = await api.trace(id, { maxPoints: TRACE_POINTS });
+    await ch.draw(traceOverlay(trace));
+    ch.onZoom(async (tMin, tMax) => {
+      const t0 = performance.now();
+      const zoomed = await api.trace(id, { maxPoints: TRACE_POINTS, tMin, tMax });
+      const spec = traceOverlay(zoomed);
+      if (tMin !== null) spec.layout.xaxis = { ...spec.layout.xaxis, range: [tMin, tMax] };
+      await ch.draw(spec);
+      ch.plot.dataset.refetchMs = String(Math.round(performance.now() - t0));
+    });
+  } catch (e) {
+    box.replaceChildren(errorNotice(e, "Trace"));
+  }
+}
+
+async function drawComparison(id, ch, box, metricsBox) {
+  try {
+    const cmp = await api.comparison(id, TRACE_POINTS);
+    await ch.draw(comparisonOverlay(cmp));
+    metricsBox.replaceChildren(...metricsTables(cmp.metrics));
+  } catch (e) {
+    box.replaceChildren(errorNotice(e, "Comparison"));
+    metricsBox.replaceChildren(notice("No metrics until the comparison job is done."));
+  }
+}
+
+/** Residual metrics per signal, then per-move metrics, stops and reversals. */
+export function metricsTables(m) {
+  const out = [];
+  const units = m.units || {};
+  const per = m.metrics || {};
+  const names = Object.keys(per);
+  if (names.length) {
+    const stats = ["rms", "mean", "std", "max_abs", "p50", "p95", "p99"];
+    out.push(el("h3", {}, "Residual (model − measured)"));
+    const u = (n) => displayUnit(units[n], true);
+    out.push(table([{ label: "signal", value: (n) => n }, { label: "unit", value: (n) => u(n).unit },
+      ...stats.map((s) => ({ label: s, value: (n) => num(per[n][s] * u(n).scale) }))], names, { class: "metrics" }));
+  }
+  const mm = m.moves_measured;
+  if (mm?.moves?.length) {
+    const d = displayUnit("m");
+    out.push(el("h3", {}, "Moves (measured)"));
+    out.push(table([
+      { label: "start (s)", value: (r) => num(r.t_start) }, { label: "end (s)", value: (r) => num(r.t_end) },
+      { label: "distance (mm)", value: (r) => num(r.distance * d.scale) },
+      { label: "settling time (ms)", value: (r) => num(r.settling_time * 1e3) }, { label: "settled", value: (r) => (r.settled ? "yes" : "no") },
+      { label: "overshoot (µm)", value: (r) => num(r.overshoot * 1e6) },
+    ], mm.moves, { class: "metrics" }));
+    if (mm.stops?.length) {
+      out.push(el("h3", {}, "Steady-state error at stops"));
+      out.push(table([{ label: "t (s)", value: (r) => num(r.t) }, { label: "position (mm)", value: (r) => num(r.x * 1e3) }, { label: "error (µm)", value: (r) => num(r.error * 1e6) }], mm.stops, { class: "metrics" }));
+    }
+    if (mm.reversals?.length) {
+      out.push(el("h3", {}, "Reversal error"));
+      out.push(table([{ label: "t (s)", value: (r) => num(r.t) }, { label: "error (µm)", value: (r) => num(r.error * 1e6) }, { label: "delay (ms)", value: (r) => num(r.delay * 1e3) }], mm.reversals, { class: "metrics" }));
+    }
+  }
+  const info = [`axis ${m.axis}`, `duration ${num(m.duration_s)} s`, m.parameter_set_id ? `parameter set #${m.parameter_set_id}` : "preset parameters"];
+  out.unshift(el("p", { class: "muted" }, info.join(" · ")));
+  return out;
+}
+
+async function drawParameters(machine, axis, historyBox, loopBox) {
+  let params;
+  try {
+    params = await api.parameters(machine, axis);
+  } catch (e) {
+    historyBox.replaceChildren(errorNotice(e, "Parameters"));
+    loopBox.replaceChildren(errorNotice(e, "Loop settings"));
+    return;
+  }
+  const p = params.preset;
+  loopBox.replaceChildren(table([
+    { label: "setting", value: (k) => k }, { label: "value", value: (k) => (k === "kv" ? `${num(p[k].value)} 1/s = ${num(p[k].value / 16.6667)} (m/min)/mm` : num(p[k].value)) },
+    { label: "unit", value: (k) => p[k].unit }, { label: "meaning", value: (k) => p[k].description },
+  ], LOOP.filter((k) => k in p), { class: "metrics" }));
+  const names = Object.keys(p);
+  const fitted = [...new Set(params.sets.flatMap((s) => Object.keys(s.values || {})))];
+  const initial = fitted.includes("F_c") ? "F_c" : fitted[0] || "F_c";
+  const pick = select(names.map((n) => [n, `${n} (${p[n].unit})`]), initial, { id: "history-parameter" });
+  const ch = chart("history-chart", `${axis} parameter history`, { height: 280 });
+  pick.addEventListener("change", () => ch.draw(parameterHistory(params, pick.value)));
+  historyBox.replaceChildren(field("Parameter", pick), ch.node,
+    params.sets.length ? table([
+      { label: "#", value: (s) => s.id }, { label: "name", value: (s) => s.name }, { label: "source", value: (s) => s.source },
+      { label: "reference", value: (s) => (s.is_reference ? "yes" : "") }, { label: "from upload", value: (s) => s.upload_id ?? "–" },
+      { label: "model", value: (s) => s.model_version }, { label: "created", value: (s) => when(s.created_at) },
+    ], params.sets, { class: "metrics", id: "parameter-sets" }) : notice("No calibrated or saved parameter sets yet: the preset is shown as the dashed line."));
+  await ch.draw(parameterHistory(params, initial));
+}

@@ -1,0 +1,77 @@
+// Fleet / machine overview: every axis with health, alarms, life and RUL, last upload.
+import { api, optional, urls } from "../api.js";
+import { uploadsTimeline } from "../charts.js";
+import { demoBadge, el, formatBytes, healthBadge, num, section, when } from "../dom.js";
+import { chart } from "../plot.js";
+
+export async function render(root) {
+  const machineList = el("div", { id: "machine-list" }, el("p", { class: "muted" }, "Loading…"));
+  const timeline = chart("uploads-chart", "Uploads over time");
+  const uploadTable = el("table", { id: "upload-table" },
+    el("thead", {}, el("tr", {}, ["#", "Received", "Machine", "Axis", "Dir.", "Feed (mm/min)", "Kind", "File", "Size", "Status"].map((h) => el("th", { scope: "col" }, h)))),
+    el("tbody", {}, el("tr", {}, el("td", { colspan: 10, class: "muted" }, "Loading…"))));
+  root.append(
+    section("Machines", "machines", machineList),
+    section("Uploads over time", "activity", timeline.node),
+    section("Recent uploads", "uploads", uploadTable, el("p", {}, el("a", { href: "#/uploads" }, "All uploads and the processing queue →"))),
+  );
+  const [machines, uploads, alarms] = await Promise.all([api.machines(), api.uploads({ limit: 200 }), optional(api.alarms()).catch(() => null)]);
+  await renderMachines(machineList, machines, uploads, alarms);
+  renderUploads(uploadTable, uploads.slice(0, 20));
+  await timeline.draw(uploadsTimeline(uploads));
+}
+
+async function renderMachines(root, machines, uploads, alarms) {
+  root.replaceChildren();
+  if (!machines.length) {
+    root.append(el("p", { class: "muted" }, "No machines yet. Start with --demo for the GEISS demo machine."));
+    return;
+  }
+  let healthMissing = false;
+  for (const m of machines) {
+    const healths = await Promise.all(m.axes.map((a) => optional(api.axisHealth(m.name, a.name)).catch(() => null)));
+    const title = el("h3", {}, `${m.name} `);
+    if (m.is_demo) title.append(demoBadge());
+    const rows = m.axes.map((a, i) => {
+      const h = healths[i];
+      if (!h) healthMissing = true;
+      const last = uploads.find((u) => u.machine === m.name && u.axis === a.name);
+      const active = Array.isArray(alarms) ? alarms.filter((x) => x.machine === m.name && x.axis === a.name && x.state !== "cleared") : null;
+      return el("tr", { "data-axis": a.name },
+        el("th", { scope: "row" }, el("a", { href: urls.axisView(m.name, a.name, last?.kind?.includes("trace") ? last.id : undefined) }, a.name)),
+        el("td", {}, a.kind), el("td", {}, a.role),
+        el("td", {}, `${a.travel_min} … ${a.travel_max} ${a.travel_unit}`),
+        el("td", {}, h ? healthBadge(h.class) : el("span", { class: "muted", title: "health endpoint not available yet" }, "–")),
+        el("td", {}, h?.load_factor ? `${num(h.load_factor.value, 3)} ± ${num(h.load_factor.u, 2)}` : "–"),
+        el("td", {}, active === null ? (h?.alarms ? String(h.alarms.length) : "–") : String(active.length)),
+        el("td", {}, h?.life?.consumed_fraction !== undefined ? `${num(100 * h.life.consumed_fraction, 3)} %` : "–"),
+        el("td", {}, h?.life?.rul_h !== undefined && h.life.rul_h !== null ? `${num(h.life.rul_h, 3)} h${h.life.rul_band_h ? ` (${num(h.life.rul_band_h[0], 2)}–${num(h.life.rul_band_h[1], 2)})` : ""}` : "–"),
+        el("td", {}, last ? el("a", { href: last.kind.includes("trace") ? urls.axisView(m.name, a.name, last.id) : urls.aeView(last.id) }, `#${last.id} ${when(last.recorded_at || last.received_at)}`) : "–"),
+        el("td", {}, a.drive));
+    });
+    const table = el("table", { class: "axes", "data-machine": m.name },
+      el("thead", {}, el("tr", {}, ["Axis", "Kind", "Role", "Travel", "Health", "Load factor", "Active alarms", "Life consumed", "RUL", "Last upload", "Drive"].map((h) => el("th", { scope: "col" }, h)))),
+      el("tbody", {}, rows));
+    root.append(el("div", { class: "machine" }, title, el("p", { class: "muted" }, `${m.control} — ${m.description}`), el("div", { class: "scroll" }, table)));
+  }
+  if (healthMissing) root.append(el("p", { class: "notice muted", role: "status" }, "Health, life and RUL: no data yet for some axes (the health API answered 404)."));
+}
+
+function renderUploads(table, uploads) {
+  const body = table.querySelector("tbody");
+  body.replaceChildren();
+  if (!uploads.length) {
+    body.append(el("tr", {}, el("td", { colspan: 10, class: "muted" }, "No uploads yet.")));
+    return;
+  }
+  for (const u of uploads) {
+    const file = el("td", {}, el("a", { href: urls.uploadContent(u.id) }, u.original_filename || `upload-${u.id}`));
+    if (u.is_demo) file.append(" ", demoBadge());
+    const view = u.kind.includes("trace") && u.axis ? urls.axisView(u.machine, u.axis, u.id) : urls.aeView(u.id);
+    body.append(el("tr", { "data-upload": u.id },
+      el("td", {}, el("a", { href: view, "aria-label": `open upload ${u.id}` }, u.id)), el("td", {}, when(u.received_at)),
+      el("td", {}, u.machine), el("td", {}, u.axis ?? "–"), el("td", {}, u.direction ?? "–"),
+      el("td", {}, u.feed_mm_min ?? "–"), el("td", {}, u.kind), file,
+      el("td", {}, formatBytes(u.size_bytes)), el("td", { class: `status-${u.status}` }, u.status)));
+  }
+}
