@@ -141,6 +141,16 @@ def load_factor(
         Feeds of record and baseline, mm/min; both or neither.
     feed_exponent
         ``k`` of ``RMS ~ feed^k`` (:func:`fit_feed_law`), 1.
+
+    Examples
+    --------
+    Table 7-3, master Y+ at 30000 mm/min against the 10000 mm/min baseline 0.004:
+
+    >>> a = load_factor(0.022, 0.004)
+    >>> a, classify(a), f_w_from_load_factor(a)
+    (5.5, 'high_wear', 1.6)
+    >>> round(load_factor(0.0107, 0.004, feed_mm_min=20000.0, baseline_feed_mm_min=10000.0), 3)
+    1.184
     """
     return rms / (baseline_rms * feed_scale(feed_mm_min, baseline_feed_mm_min, feed_exponent))
 
@@ -177,7 +187,10 @@ def load_factor_estimate(
     b = UncertaintyBudget() if budget is None else budget
     k, u_k = (FEED_EXPONENT_TABLE_7_3, 0.0) if feed_law is None else (feed_law.k, feed_law.u_k)
     scale = feed_scale(feed_mm_min, baseline_feed_mm_min, k)
-    u_feed = abs(math.log(scale) / k) * u_k if k != 0 else 0.0
+    ln_f = 0.0  # feed_scale has checked: both feeds or neither
+    if feed_mm_min is not None and baseline_feed_mm_min is not None:
+        ln_f = math.log(feed_mm_min / baseline_feed_mm_min)
+    u_feed = abs(ln_f) * u_k
     u_b = math.hypot(b.combined(terms), u_feed)
     a = _ratio(rms, Estimate(baseline.value * scale, baseline.u * scale), u_b)
     return a

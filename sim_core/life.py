@@ -222,6 +222,13 @@ def basic_life(C_a: float, F_m: float, f_w: float = 1.0, a_1: float = 1.0) -> fl
         Load (operating-condition) factor, 1 (>= 1; from the AE load factor, Table 8-3).
     a_1
         Reliability factor, 1 (:func:`reliability_factor`).
+
+    Examples
+    --------
+    >>> basic_life(15_000.0, 3000.0)  # (15 kN / 3 kN)^3 x 10^6
+    125000000.0
+    >>> round(life_hours(basic_life(15_000.0, 3000.0, f_w=1.5), 1000.0))  # at 1000 rpm
+    617
     """
     if not (C_a > 0 and F_m > 0 and f_w > 0 and a_1 > 0):
         raise ValueError(f"need C_a, F_m, f_w, a_1 > 0, got {C_a}, {F_m}, {f_w}, {a_1}")
@@ -454,6 +461,30 @@ def remaining_useful_life(
     """Fit the indicator's trend and forecast when it crosses ``threshold`` (e.g. 5x).
 
     ``t_now`` defaults to the last record's time. RUL values are in the unit of ``t``.
+
+    Parameters
+    ----------
+    t
+        Record times, e.g. s since the epoch (at least 3 distinct).
+    y
+        Degradation indicator per record (e.g. AE load factor, 1).
+    threshold
+        Level whose crossing ends the useful life (e.g. 5.0, high wear), unit of ``y``.
+    t_now
+        Time the RUL is counted from, unit of ``t``.
+    model
+        "linear", "exponential" or "auto" (lower AIC, :func:`fit_trend`).
+    level
+        Two-sided probability of the band, 1.
+    interval
+        "prediction" (where records will be) or "confidence" (where the trend is).
+
+    Examples
+    --------
+    >>> days = [0.0, 10.0, 20.0, 30.0, 40.0]
+    >>> f = remaining_useful_life(days, [1.0, 1.5, 2.1, 2.4, 3.0], 5.0, model="linear")
+    >>> round(f.rul, 1), f.rul_lower < f.rul < f.rul_upper
+    (41.2, True)
     """
     fit = fit_trend(t, y, model)
     cr = forecast_crossing(fit, threshold, level, interval)

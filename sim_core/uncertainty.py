@@ -197,6 +197,15 @@ def exceedance_probability(value: float, u: float, limit: float, *, scale: Scale
         Its standard uncertainty, same unit.
     limit
         Tolerance (threshold) limit, same unit.
+
+    Examples
+    --------
+    A load factor measured at 5.5x with 10 % uncertainty is above 5x with 83 % probability:
+
+    >>> round(exceedance_probability(5.5, 0.55, 5.0), 3)
+    0.83
+    >>> exceedance_probability(5.0, 0.5, 5.0)
+    0.5
     """
     z = _z(value, u, limit, scale)
     return float(stats.norm.sf(z))
@@ -213,6 +222,11 @@ def acceptance_limit(
     true value is below ``limit`` with that probability (``limit exp(-z_p sigma_ln)``: guarded
     acceptance). ``u`` is the standard uncertainty *at the limit* (relative ``u / limit`` on
     the log scale, absolute on the linear scale); ``z_p = Phi^-1(confidence)``.
+
+    Examples
+    --------
+    >>> round(acceptance_limit(5.0, 0.5, 0.95), 3)  # alarm on "5x" at 95 %, u_rel 10 %
+    5.892
     """
     if not 0.0 < confidence < 1.0:
         raise ValueError(f"confidence = {confidence!r}: must be in (0, 1)")

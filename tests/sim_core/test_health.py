@@ -20,6 +20,7 @@ from sim_core.failure_modes import (
 from sim_core.health import (
     CLASSES,
     FEED_EXPONENT_TABLE_7_3,
+    FeedLaw,
     PLBCheck,
     SensorHealthConfig,
     assess_load_factor,
@@ -143,6 +144,12 @@ def test_load_factor_uncertainty_by_hand() -> None:
     assert a.u_rel == pytest.approx(math.sqrt(0.03**2 + 0.04**2 + 0.081**2 + 0.016**2), rel=1e-12)
     b = load_factor_estimate(rms, base, terms=("temperature", "remounting"))
     assert b.u_rel == pytest.approx(math.sqrt(0.03**2 + 0.04**2 + 0.081**2 + 0.31**2), rel=1e-12)
+    law = FeedLaw(k=1.2, u_k=0.1, rms_ref=0.004, feed_ref_mm_min=10000.0, n=20)
+    c = load_factor_estimate(
+        rms, base, feed_mm_min=30000.0, baseline_feed_mm_min=10000.0, feed_law=law, terms=()
+    )
+    assert c.value == pytest.approx(5.5 / 3.0**1.2, rel=1e-12)
+    assert c.u_rel == pytest.approx(math.sqrt(0.03**2 + 0.04**2 + (math.log(3) * 0.1) ** 2))
 
 
 # -- sensor health ----------------------------------------------------------------------

@@ -172,3 +172,13 @@ def test_zero_uncertainty_is_a_hard_comparison() -> None:
     assert exceedance_probability(5.1, 0.0, 5.0) == 1.0
     assert exceedance_probability(4.9, 0.0, 5.0) == 0.0
     assert rss(3.0, 4.0) == 5.0
+
+
+def test_examples_in_the_health_modules_run() -> None:
+    import doctest
+
+    from sim_core import health, life, uncertainty
+
+    for mod in (uncertainty, health, life):
+        failed, tried = doctest.testmod(mod, optionflags=doctest.ELLIPSIS)
+        assert tried > 0 and failed == 0, mod.__name__
