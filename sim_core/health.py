@@ -8,10 +8,13 @@ Table 8-3; the probability of each class given the measurement uncertainty
 sensor or its coupling is faulty.
 
 Feed normalisation. The thesis compares every record with the 10000 mm/min baseline, so a
-faster feed counts as more load (Table 7-3 master Y+ at 30000 mm/min is 5.5x: high wear).
-That raw ratio is what Table 8-3 and the life load factor mean: pass no feeds (or
-``feed_exponent=0``). To track the *condition* at another feed, pass both feeds: the baseline
-is scaled by ``(feed / feed_0)^k`` first. Default ``k`` = :data:`FEED_EXPONENT_TABLE_7_3`.
+faster feed counts as more load (Table 7-3 master Y+ at 30000 mm/min is 5.5x: high wear):
+pass no feeds (or ``feed_exponent=0``) for that raw ratio. To track the *condition* at
+another feed, compare with a baseline of the same feed band, or pass both feeds and the
+baseline is scaled by ``(feed / feed_0)^k`` first (default ``k`` =
+:data:`FEED_EXPONENT_TABLE_7_3`). For the life calculation the condition ratio is the safer
+``f_w``: the model's axial force already carries the feed-dependent load, and ``f_w`` in ISO
+3408-5 is an operating-condition factor; the raw ratio would count the feed twice.
 """
 
 from __future__ import annotations
@@ -26,7 +29,13 @@ from numpy.typing import ArrayLike
 from scipy import stats
 
 from ._fields import param, positive, require
-from .uncertainty import SAME_MOUNTING_TERMS, Estimate, UncertaintyBudget, exceedance_probability
+from .uncertainty import (
+    SAME_MOUNTING_TERMS,
+    Estimate,
+    UncertaintyBudget,
+    exceedance_probability,
+    log_sigma,
+)
 from .uncertainty import ratio as _ratio
 
 AEClass = Literal["smooth", "normal", "elevated", "high_wear"]
@@ -70,6 +79,12 @@ class FeedLaw:
     rms_ref: float = param("V", "fitted RMS at feed_ref_mm_min (first group)")
     feed_ref_mm_min: float = param("mm/min", "reference feed")
     n: int = param("-", "number of records in the fit")
+
+    def __post_init__(self) -> None:
+        require(math.isfinite(self.k), self, "k", "finite")
+        require(math.isfinite(self.u_k) and self.u_k >= 0, self, "u_k", ">= 0")
+        positive(self, "rms_ref", "feed_ref_mm_min")
+        require(self.n >= 3, self, "n", ">= 3")
 
 
 def fit_feed_law(
@@ -192,8 +207,7 @@ def load_factor_estimate(
         ln_f = math.log(feed_mm_min / baseline_feed_mm_min)
     u_feed = abs(ln_f) * u_k
     u_b = math.hypot(b.combined(terms), u_feed)
-    a = _ratio(rms, Estimate(baseline.value * scale, baseline.u * scale), u_b)
-    return a
+    return _ratio(rms, Estimate(baseline.value * scale, baseline.u * scale), u_b)
 
 
 def classify(a: float) -> AEClass:
@@ -258,8 +272,7 @@ def assess_load_factor(a: Estimate, confidence: float = 0.95) -> LoadFactorAsses
     for cls, p in zip(CLASSES[1:], (p2, p3, p5), strict=True):
         if p >= confidence:
             confident = cls
-    s = math.sqrt(math.log1p(a.u_rel**2))
-    half = float(stats.norm.ppf(0.5 + confidence / 2.0)) * s
+    half = float(stats.norm.ppf(0.5 + confidence / 2.0)) * log_sigma(a.u_rel)
     return LoadFactorAssessment(
         a=a.value,
         u_rel=a.u_rel,

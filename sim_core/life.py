@@ -31,8 +31,10 @@ A1_ISO_3408_5: dict[float, float] = {
     0.98: 0.33,
     0.99: 0.21,
 }
-"""Life modification factor a_1 for reliability, ISO 3408-5:2006 (the same values as ISO
-281:1990 and DIN 69051-4; two-parameter Weibull, slope 1.5: :func:`a1_weibull`). Default."""
+"""Life modification factor a_1 for reliability of ball screws (ISO 3408-5:2006; the same
+values as ISO 281:1990, DIN 69051-4 and ball screw catalogues). Default. Recalled, not read
+from the standard's text here: they equal the two-parameter Weibull form of
+:func:`a1_weibull` (slope 1.5) to within the rounding, which the tests check."""
 
 A1_ISO_281_2007: dict[float, float] = {
     0.90: 1.0,
@@ -42,8 +44,9 @@ A1_ISO_281_2007: dict[float, float] = {
     0.98: 0.37,
     0.99: 0.25,
 }
-"""a_1 of ISO 281:2007 Table 12 (rolling bearings; Weibull with a minimum life of 0.05
-L_10: :func:`a1_weibull` with ``t0=0.05``). Slightly higher than the ball screw values."""
+"""a_1 of ISO 281:2007 (rolling bearings; the values the issue quotes): Weibull with a
+minimum life of 0.05 L_10, :func:`a1_weibull` with ``t0=0.05``. Slightly higher than the
+ball screw values; choose it with ``table="ISO 281:2007"``."""
 
 
 @dataclass(frozen=True)
@@ -60,9 +63,9 @@ class BallscrewParams:
 
 FAR_32x32 = BallscrewParams(
     # C_a chosen: the thesis gives none (App. C lists only dimensions, motor and inertia of
-    # the FAR unit, Table C-4). 15 kN is catalogue-like for a 32 mm screw with 3.969 mm balls
-    # (Rexroth/HIWIN sizes 32 x 32 with 3.969 mm balls list roughly 12-20 kN): replace it with
-    # the value on the unit's data sheet.
+    # the FAR unit, Table C-4) and no data sheet was at hand. 15 kN is of the order catalogues
+    # give for 32 mm high-lead nuts with small (3.969 mm) balls, not a looked-up value:
+    # replace it with the unit's data-sheet C_a. Lives scale with C_a^3 (10 % -> 33 %).
     C_a=15_000.0,
     lead=0.032,  # m, size 32x32 (Table C-4)
     name="Rexroth FAR 32x32Rx3.969-3",
