@@ -92,6 +92,11 @@ class AxisArrays(NamedTuple):
     gms_k: np.ndarray  # (n, GMS_MAX) element stiffnesses
     gms_alpha: np.ndarray  # (n, GMS_MAX) element shares of s(v)
     gms_C: np.ndarray
+    L_S: np.ndarray  # clamped screw length, 0 = constant k (and k_ch[1])
+    x_S0: np.ndarray  # nut position along the screw at x_L = 0
+    k_S: np.ndarray  # screw stiffness at mid-span
+    k_12: np.ndarray  # belt spring (load units)
+    k_Mn: np.ndarray  # nut spring
     n_mid: np.ndarray  # int64: 0 = two-mass, 2 = four-mass chain (eq. 3-59..3-62)
     m_mid: np.ndarray  # (n, 2) masses 2 and 3 of the chain, load units
     k_ch: np.ndarray  # (n, 3) chain springs k_12, k_23, k_34

@@ -18,6 +18,7 @@ from numba import njit
 from ._arrays import DIVERGED_STATES, N_SIG, SIGNALS, AxisArrays, SolverArrays
 from .control import current_references, current_step, pi_step
 from .friction import gms_step, stribeck_secant
+from .mechanics import screw_stiffness_at
 from .pmsm import electrical_step, pwm_voltages, torque
 
 __all__ = ["DIVERGED_STATES", "N_SIG", "SIGNALS", "AxisArrays", "SolverArrays", "run"]
@@ -132,6 +133,8 @@ def run(
     for a in range(n):
         y[a, 0] = x0[a]
         y[a, 1] = x0[a]
+    k_now = P.k.copy()  # drive-train stiffness now (varies with x if L_S > 0)
+    k_ch = P.k_ch.copy()
     gF = np.zeros(P.gms_k.shape)
     gstick = np.ones(P.gms_k.shape)
     status = np.zeros(4, dtype=np.int64)
@@ -239,6 +242,12 @@ def run(
                 E_cu[a] += h * 1.5 * P.R_s[a] * (id_m**2 + iq_m**2)
             # forces from the states at the start of the sub-step
             for a in range(n):
+                if P.L_S[a] > 0.0 and P.rigid[a] <= 0.0:
+                    # screw stiffness follows the nut along the clamped screw
+                    kS = screw_stiffness_at(P.k_S[a], P.L_S[a], P.x_S0[a] + x[a])
+                    k_ch[a, 1] = kS
+                    k_now[a] = 1.0 / (1.0 / P.k_12[a] + 1.0 / kS + 1.0 / P.k_Mn[a])
+            for a in range(n):
                 if P.rigid[a] > 0.0:
                     F_k[a] = 0.0
                     F_m[a] = 0.0
@@ -247,7 +256,7 @@ def run(
                     F_m[a] = P.k_ch[a, 0] * (P.r[a] * th[a] - y[a, 0]) + P.d_ch[a, 0] * (
                         P.r[a] * w[a] - vy[a, 0]
                     )
-                    F_23[a] = P.k_ch[a, 1] * (y[a, 0] - y[a, 1]) + P.d_ch[a, 1] * (
+                    F_23[a] = k_ch[a, 1] * (y[a, 0] - y[a, 1]) + P.d_ch[a, 1] * (
                         vy[a, 0] - vy[a, 1]
                     )
                     F_k[a], _ = _spring(
@@ -255,7 +264,7 @@ def run(
                     )
                 else:
                     F_k[a], _ = _spring(
-                        P.r[a] * th[a] - x[a], P.r[a] * w[a] - v[a], P.k[a], P.d[a], P.b[a]
+                        P.r[a] * th[a] - x[a], P.r[a] * w[a] - v[a], k_now[a], P.d[a], P.b[a]
                     )
                     F_m[a] = F_k[a]
             for a in range(n):
@@ -414,14 +423,14 @@ def run(
                     _, dde = _spring(y[a, 1] - x[a], 0.0, P.k_ch[a, 2], 0.0, P.b[a])
                     e_spring = 0.5 * (
                         P.k_ch[a, 0] * (P.r[a] * th[a] - y[a, 0]) ** 2
-                        + P.k_ch[a, 1] * (y[a, 0] - y[a, 1]) ** 2
+                        + k_ch[a, 1] * (y[a, 0] - y[a, 1]) ** 2
                         + P.k_ch[a, 2] * dde * dde
                         + P.m_mid[a, 0] * vy[a, 0] ** 2
                         + P.m_mid[a, 1] * vy[a, 1] ** 2
                     )
                 else:
-                    _, dde = _spring(de, 0.0, P.k[a], 0.0, P.b[a])
-                    e_spring = 0.5 * P.k[a] * dde * dde
+                    _, dde = _spring(de, 0.0, k_now[a], 0.0, P.b[a])
+                    e_spring = 0.5 * k_now[a] * dde * dde
                 e_c = 0.0
                 q = P.partner[a]
                 if q >= 0:

@@ -73,10 +73,11 @@ class AxisParams:
     encoder: EncoderParams
     gms: GMSParams = dataclasses.field(default_factory=GMSParams)  # n_gms = 0: Stribeck only
 
-    def two_mass(self) -> TwoMass:
-        """The reduced two-mass model the kernel integrates (eq. 3-65/3-66)."""
+    def two_mass(self, x_L: float | None = None) -> TwoMass:
+        """The reduced two-mass model the kernel integrates (eq. 3-65/3-66); stiffness at
+        mid-span, or at carriage position ``x_L`` (m) when the screw stiffness varies."""
         if isinstance(self.train, LinearTrainParams):
-            return reduce_linear(self.train, self.motor.J_M)
+            return reduce_linear(self.train, self.motor.J_M, x_L)
         return reduce_rotary(self.train, self.motor.J_M)
 
 
@@ -168,6 +169,8 @@ def _linear_train(m_L: float, J_nut: float, L_S: float) -> LinearTrainParams:
         d_w1=0.064,  # m, chosen: motor pulley; the nut pulley is 1.5 x larger
         lead=LEAD,
         k_S=screw_axial_stiffness(D_CORE, L_S),  # N/m, fixed-fixed screw at mid-span
+        L_S=L_S,  # k_S varies with the nut position along the clamped screw
+        x_S0=0.3,  # m: travel centred on the screw (0.3 m at each end, see L_S below)
         k_Mn=600e6,  # N/m, chosen: order of a preloaded 32 mm nut (not given in the thesis)
         J_nut=J_nut,
         m_L=m_L,

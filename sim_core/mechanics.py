@@ -12,7 +12,21 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from numba import njit
+
 from ._fields import non_negative, param, positive, require
+
+
+@njit(cache=True)
+def screw_stiffness_at(k_S_mid: float, L_S: float, a: float) -> float:
+    """Axial stiffness of a screw clamped at both ends with the nut at ``a`` from one end.
+
+    The two screw sections act in parallel: ``k = EA / a + EA / (L_S - a)
+    = k_S_mid L_S^2 / (4 a (L_S - a))`` (N/m), lowest at mid-span; ``a`` is clipped to
+    5..95 % of the length (the clamped ends are not ideal).
+    """
+    a = min(max(a, 0.05 * L_S), 0.95 * L_S)
+    return k_S_mid * L_S * L_S / (4.0 * a * (L_S - a))
 
 
 def screw_axial_stiffness(d_core: float, L_S: float, E: float = 210e9) -> float:
@@ -42,12 +56,15 @@ class LinearTrainParams:
     pulley_share: float = param(
         "-", "share of J_nut in the driven pulley (J_K), the rest is the nut (J_S)", 0.5
     )
+    L_S: float = param("m", "clamped screw length; > 0 makes k_S depend on the nut position", 0.0)
+    x_S0: float = param("m", "nut position along the screw at x_L = 0", 0.0)
 
     def __post_init__(self) -> None:
         positive(self, "i_belt", "EA_belt", "l_belt", "d_w1", "lead", "k_S", "k_Mn", "m_L")
         non_negative(self, "J_nut", "D", "backlash")
         require(self.n_masses in (2, 4), self, "n_masses", "2 or 4")
         require(0.0 <= self.pulley_share <= 1.0, self, "pulley_share", "in [0, 1]")
+        non_negative(self, "L_S", "x_S0")
 
     @property
     def c_DT(self) -> float:
@@ -99,16 +116,21 @@ class TwoMass:
         return self.J_1 / self.r**2
 
 
-def reduce_linear(train: LinearTrainParams, J_M: float) -> TwoMass:
+def reduce_linear(train: LinearTrainParams, J_M: float, x_L: float | None = None) -> TwoMass:
     """Belt + ballscrew to the two-mass model (eq. 3-51..3-58, 3-65, 3-66).
 
     All rotating inertia (motor, pulleys, nut) sits left of the screw spring, the weakest
-    link, so it forms ``m_1``; belt, screw and nut springs act in series (eq. 3-65).
+    link, so it forms ``m_1``; belt, screw and nut springs act in series (eq. 3-65). The
+    damping ``d`` is set at mid-span; with ``x_L`` (m) and ``L_S > 0`` the stiffness is the
+    one at that carriage position (:func:`screw_stiffness_at`), as the kernel uses it.
     """
     r = train.lead / (2.0 * math.pi * train.i_belt)
     J_1 = J_M + train.J_nut / train.i_belt**2
     k = 1.0 / (1.0 / train.k_12 + 1.0 / train.k_S + 1.0 / train.k_Mn)
     d = 2.0 * train.D * math.sqrt(train.m_L * k)
+    if x_L is not None and train.L_S > 0.0:
+        k_S = screw_stiffness_at(train.k_S, train.L_S, train.x_S0 + x_L)
+        k = 1.0 / (1.0 / train.k_12 + 1.0 / k_S + 1.0 / train.k_Mn)
     return TwoMass(J_1=J_1, r=r, m_2=train.m_L, k=k, d=d, b=train.backlash)
 
 
@@ -131,7 +153,7 @@ class FourMass:
     d: tuple[float, float, float]
 
 
-def four_mass(train: LinearTrainParams, J_M: float) -> FourMass:
+def four_mass(train: LinearTrainParams, J_M: float, x_L: float | None = None) -> FourMass:
     """Zirn's four-mass model of the feed drive (eq. 3-51..3-62).
 
     Mass 1: motor (seen at the nut, ``J_M' = u^2 J_M``, eq. 3-52) and half the driven pulley
@@ -141,6 +163,7 @@ def four_mass(train: LinearTrainParams, J_M: float) -> FourMass:
     3-62). ``J_K + J_S = J_nut`` split by ``pulley_share``. Lumped either side of the weakest
     spring they give :func:`reduce_linear` (eq. 3-65). Each spring is damped with the
     relative damping ``D`` of its own two-mass mode, ``d = 2 D sqrt(k m_i m_j / (m_i + m_j))``.
+    With ``x_L`` (m) and ``L_S > 0``, ``k_23`` is the screw at that carriage position.
     """
     g2 = (2.0 * math.pi / train.lead) ** 2
     J_Mp = J_M * train.i_belt**2  # eq. 3-52: u = w_M / w_nut
@@ -153,7 +176,11 @@ def four_mass(train: LinearTrainParams, J_M: float) -> FourMass:
     ks = (train.k_12, train.k_S, train.k_Mn)
     ms = (m1, m2, m3, m4)
     d = tuple(2.0 * train.D * math.sqrt(k * _series(ms[i], ms[i + 1])) for i, k in enumerate(ks))
-    return FourMass(m=ms, k_12=ks[0], k_23=ks[1], k_34=ks[2], d=d)  # type: ignore[arg-type]
+    k_23 = train.k_S
+    if x_L is not None and train.L_S > 0.0:
+        # the screw at that carriage position (damping stays at its mid-span value)
+        k_23 = screw_stiffness_at(train.k_S, train.L_S, train.x_S0 + x_L)
+    return FourMass(m=ms, k_12=ks[0], k_23=k_23, k_34=ks[2], d=d)  # type: ignore[arg-type]
 
 
 def _series(a: float, b: float) -> float:

@@ -92,6 +92,11 @@ def _pack_axes(
             "ff_v": float(ax.config.position.speed_feedforward),
             "ff_t": float(ax.config.position.torque_feedforward),
             "J_eq": tm.J_1 + tm.m_2 * tm.r**2,
+            "L_S": P.train.L_S if isinstance(P.train, LinearTrainParams) else 0.0,
+            "x_S0": P.train.x_S0 if isinstance(P.train, LinearTrainParams) else 0.0,
+            "k_S": P.train.k_S if isinstance(P.train, LinearTrainParams) else 0.0,
+            "k_12": P.train.k_12 if isinstance(P.train, LinearTrainParams) else 0.0,
+            "k_Mn": P.train.k_Mn if isinstance(P.train, LinearTrainParams) else 0.0,
             "gms_n": float(P.gms.n_gms),
             "gms_C": P.gms.C_gms,
         }

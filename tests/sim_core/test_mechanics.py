@@ -34,7 +34,7 @@ def test_resonance_from_sweep_matches_analytic(name: str) -> None:
     # light damping (D = 0.005) so peak and dip stand out even when they are 2 % apart (B)
     axis = frictionless(name, kv=0.0, K_i_w=0.0, f_lp=0.0, D=0.005)
     axis = with_overrides(axis, {"K_p_w": 0.01 * axis.config.speed.K_p_w})
-    w_0, w_N, _ = two_mass_frequencies(axis.params.two_mass())
+    w_0, w_N, _ = two_mass_frequencies(axis.params.two_mass(x_L=0.0))  # swept at x = 0
     f_0, f_N = w_0 / (2 * math.pi), w_N / (2 * math.pi)
     T, fs = 2.0, 8000.0
     t = np.arange(int(T * fs) + 2) / fs
@@ -100,9 +100,9 @@ def test_four_mass_lowest_mode_from_sweep() -> None:
     the reduced two-mass model approximates (Zirn: the dominant mode)."""
     axis = frictionless("Y1", kv=0.0, K_i_w=0.0, f_lp=0.0, D=0.005, n_masses=4)
     axis = with_overrides(axis, {"K_p_w": 0.01 * axis.config.speed.K_p_w})
-    fm = four_mass(axis.params.train, axis.params.motor.J_M)  # type: ignore[arg-type]
+    fm = four_mass(axis.params.train, axis.params.motor.J_M, 0.0)  # type: ignore[arg-type]
     f_1 = _chain_eigenfrequencies(fm)[0] / (2 * math.pi)
-    f_two = two_mass_frequencies(axis.params.two_mass())[0] / (2 * math.pi)
+    f_two = two_mass_frequencies(axis.params.two_mass(x_L=0.0))[0] / (2 * math.pi)
     T, fs = 2.0, 8000.0
     t = np.arange(int(T * fs) + 2) / fs
     tau = 0.2 * axis.config.speed.tau_max * signal.chirp(t, 0.4 * f_1, T, 2.0 * f_1)
@@ -124,3 +124,26 @@ def test_four_mass_move_balances_energy_and_tracks_two_mass() -> None:
     s = four.signal
     total = s("E_cu") + s("E_loss") + s("E_ext") + s("E_stored")
     assert total[-1] == pytest.approx(s("E_el")[-1], rel=0.01)
+
+
+def test_screw_stiffness_follows_the_nut() -> None:
+    """Clamped at both ends, the screw is softest with the nut at mid-span: the resonance
+    found by a sweep at mid-travel is lower than at the travel start, each as predicted."""
+    found = []
+    for x in (0.0, 0.75):
+        axis = frictionless("Y1", kv=0.0, K_i_w=0.0, f_lp=0.0, D=0.005)
+        axis = with_overrides(axis, {"K_p_w": 0.01 * axis.config.speed.K_p_w})
+        f_0 = two_mass_frequencies(axis.params.two_mass(x_L=x))[0] / (2 * math.pi)
+        T, fs = 2.0, 8000.0
+        t = np.arange(int(T * fs) + 2) / fs
+        tau = 0.2 * axis.config.speed.tau_max * signal.chirp(t, 0.5 * f_0, T, 1.6 * f_0)
+        from sim_core import Step
+
+        r = simulate(axis, Step(x, x), T, excitation=tau, solver=SolverConfig(T_rec=1 / fs))
+        f = np.fft.rfftfreq(r.t.size, 1 / fs)
+        H = np.fft.rfft(r.w_M) / np.fft.rfft(r.tau_M) * f
+        band = (f > 0.7 * f_0) & (f < 1.4 * f_0)
+        f_peak = f[band][np.argmax(np.abs(H[band]))]
+        assert f_peak == pytest.approx(f_0, rel=0.01), x
+        found.append(f_peak)
+    assert found[1] < 0.95 * found[0]
