@@ -90,17 +90,20 @@ FAILURE_MODES: tuple[FailureMode, ...] = (
 )  # fmt: skip
 """Table 8-2 ("AE Current position" read as AE, motor current and position)."""
 
-# What each alarm source observes. Residuals of the model (SPEC sec. 3) and drifts of fitted
-# parameters (ch. 9) are mapped to the signal whose change they show: torque/current and the
-# friction or inertia parameters -> motor current; position, following error, speed and Kv
-# -> position.
+# What each alarm source observes. Residuals of the model (SPEC sec. 3; the signal names of
+# sim_core.calibration.FIT_SIGNALS) and drifts of fitted parameters (ch. 9; its CANDIDATES)
+# map to the Table 8-2 signal whose change they show: torque / current and the friction and
+# inertia parameters -> motor current; position, following error, speed (from the encoders),
+# stiffness, damping and Kv -> position.
 _RESIDUAL_SIGNAL: dict[str, Signal] = {
-    "torque": "motor_current",
-    "current": "motor_current",
+    "tau_M": "motor_current",
+    "tau_ref": "motor_current",
     "i_q": "motor_current",
-    "position": "position",
-    "following_error": "position",
-    "speed": "position",
+    "x_L": "position",
+    "x_M": "position",
+    "e": "position",
+    "v_L": "position",
+    "w_M": "position",
 }
 _DRIFT_SIGNAL: dict[str, Signal] = {
     "F_c": "motor_current",
@@ -109,7 +112,11 @@ _DRIFT_SIGNAL: dict[str, Signal] = {
     "T_f": "motor_current",
     "B_M": "motor_current",
     "J_M": "motor_current",
+    "J_L": "motor_current",
     "m_L": "motor_current",
+    "k_S": "position",
+    "k_g": "position",
+    "D": "position",
     "kv": "position",
     "backlash": "position",
 }

@@ -242,13 +242,24 @@ def test_table_8_2_rows_and_causes() -> None:
         "ball_nut_jam",
         "return_tube",
     }
-    pos = likely_causes(["ae", alarm_signal("residual", "following_error")])
+    pos = likely_causes(["ae", alarm_signal("residual", "e")])
     assert [m.key for m in pos[:2]] == ["ball_nut_jam", "return_tube"]  # seen on both
     drift = likely_causes([alarm_signal("drift", "F_c")])
     assert "ballscrew_distortion" in {m.key for m in drift}
     assert [m.key for m in likely_causes(["indicator"])] == ["drive_shaft_break", "motor_stall"]
+    assert alarm_signal("residual", "tau_M") == "motor_current"
     with pytest.raises(ValueError):
         alarm_signal("residual", "colour")
+
+
+def test_every_residual_and_fitted_parameter_names_a_signal() -> None:
+    from sim_core import calibration
+
+    for name in calibration.FIT_SIGNALS:
+        assert alarm_signal("residual", name) in ("motor_current", "position")
+    for names in calibration.CANDIDATES.values():
+        for name in names:
+            assert likely_causes([alarm_signal("drift", name)]), name
 
 
 def test_debounce_n_of_m_raise_k_clear_by_hand() -> None:
