@@ -185,6 +185,14 @@ def debounce(over: Sequence[bool], cfg: DebounceConfig | None = None) -> np.ndar
 
     ``over[i]`` is True when evaluation ``i`` exceeded the limit with the required confidence.
     Returns a boolean array of the same length (starting from "not active").
+
+    Examples
+    --------
+    >>> from sim_core.uncertainty import confident_exceedance
+    >>> a = [4.0, 6.5, 5.2, 6.8, 7.0, 4.1, 4.0, 3.9]  # load factors, 5 % uncertainty each
+    >>> over = [confident_exceedance(x, 0.05 * x, 5.0, 0.95) for x in a]
+    >>> debounce(over, DebounceConfig(n=2, m=3, k=2)).astype(int).tolist()
+    [0, 0, 0, 1, 1, 1, 0, 0]
     """
     c = DebounceConfig() if cfg is None else cfg
     flags = [bool(x) for x in over]

@@ -177,8 +177,8 @@ def test_zero_uncertainty_is_a_hard_comparison() -> None:
 def test_examples_in_the_health_modules_run() -> None:
     import doctest
 
-    from sim_core import health, life, uncertainty
+    from sim_core import failure_modes, health, life, uncertainty
 
-    for mod in (uncertainty, health, life):
+    for mod in (uncertainty, health, life, failure_modes):
         failed, tried = doctest.testmod(mod, optionflags=doctest.ELLIPSIS)
         assert tried > 0 and failed == 0, mod.__name__
