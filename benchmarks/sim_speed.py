@@ -34,13 +34,21 @@ SETPOINTS = {
 }
 
 
-def _rtf(fn, duration: float, repeats: int) -> float:
-    times = []
+CPU: dict[str, float] = {}
+
+
+def _rtf(fn, duration: float, repeats: int, key: str = "") -> float:
+    """Median wall-clock real-time factor; the CPU-time one is kept in ``CPU[key]`` (less
+    sensitive to other work on a shared machine)."""
+    wall, cpu = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - t0)
-    return duration / statistics.median(times)
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    if key:
+        CPU[key] = duration / statistics.median(cpu)
+    return duration / statistics.median(wall)
 
 
 def main() -> None:
@@ -55,12 +63,16 @@ def main() -> None:
     T = args.duration
     axis = GEISS_AXES["Y1"]
     sp = SETPOINTS["Y1"]
-    rtf_axis = _rtf(lambda: simulate(axis, sp, T), T, args.repeats)
+    rtf_axis = _rtf(lambda: simulate(axis, sp, T), T, args.repeats, "axis")
 
     machine = [GEISS_AXES[n] for n in ("X", "Y1", "Y2", "Z", "B", "C")]
     rtf_machine = _rtf(
-        lambda: simulate(machine, SETPOINTS, T, gantry=GEISS_GANTRY), T, args.repeats
+        lambda: simulate(machine, SETPOINTS, T, gantry=GEISS_GANTRY), T, args.repeats, "machine"
     )
+
+    T_pwm = 0.5
+    pwm = sim_core.SolverConfig(pwm=True)
+    rtf_pwm = _rtf(lambda: simulate(axis, sp, T_pwm, solver=pwm), T_pwm, 3)
 
     T_py = 0.05
     rtf_py = _rtf(lambda: simulate(axis, sp, T_py, py_func=True), T_py, 3)
@@ -68,11 +80,13 @@ def main() -> None:
 
     print(f"one axis, {T:g} s simulated: {rtf_axis:.0f}x real time")
     print(f"machine (X, Y1+Y2 coupled, Z, B, C), {T:g} s: {rtf_machine:.0f}x real time")
+    print(f"one axis with 2 kHz triangle-carrier PWM (32 sub-steps): {rtf_pwm:.0f}x real time")
     print(
         f"plain Python kernel (.py_func), {T_py:g} s window: {rtf_py:.2f}x real time; "
         f"jit on the same window {rtf_axis_short:.0f}x -> jit/python = "
         f"{rtf_axis_short / rtf_py:.0f}"
     )
+    print(f"by CPU time (process_time): axis {CPU['axis']:.0f}x, machine {CPU['machine']:.0f}x")
     print(f"RESULT rtf_axis={rtf_axis:.1f} rtf_machine={rtf_machine:.1f}")
 
 
