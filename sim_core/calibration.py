@@ -247,7 +247,7 @@ class _Problem:
     def residuals(self, names: Sequence[str], scale: np.ndarray, u: np.ndarray) -> np.ndarray:
         self.n_eval += 1
         self.on_eval()
-        values = {n: float(v) for n, v in zip(names, u * scale, strict=True)}
+        values = _values(names, scale, u)
         try:
             mod = self.model(values)
         except (SimulationError, ValueError):
@@ -259,6 +259,37 @@ class _Problem:
         if self.penalty is None:
             self.penalty = 10.0 * float(np.max(np.abs(r))) + 1.0
         return r
+
+
+def _values(names: Sequence[str], scale: np.ndarray, u: np.ndarray) -> dict[str, float]:
+    """SI values of the scaled parameters ``u``: ``p = u scale``, except that with both
+    ``F_c`` and ``F_s`` fitted ``u`` of ``F_s`` scales the ratio ``F_s / F_c`` (so the
+    bound ``F_s >= F_c`` is a box bound and a worn nut's common rise is one direction)."""
+    v = {n: float(x) for n, x in zip(names, u * scale, strict=True)}
+    if "F_c" in v and "F_s" in v:
+        i, c = names.index("F_s"), names.index("F_c")
+        v["F_s"] = float(u[i] * scale[i] / scale[c] * v["F_c"])
+    return v
+
+
+def _values_jacobian(names: Sequence[str], scale: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """``d p / d u`` of :func:`_values` (carries the covariance from ``u`` to SI)."""
+    G = np.diag(scale.astype(float))
+    if "F_c" in names and "F_s" in names:
+        i, c = names.index("F_s"), names.index("F_c")
+        G[i, i] = scale[i] * u[c]
+        G[i, c] = u[i] * scale[i]
+    return G
+
+
+def _bounds(names: Sequence[str], initial: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
+    """Box bounds on ``u``: within ``[1/_BOUND, _BOUND]`` of the start (friction down to 0);
+    ``F_s`` never below ``F_c``."""
+    lo = np.array([0.0 if p in _NON_NEGATIVE else 1.0 / _BOUND for p in names])
+    hi = np.full(len(names), _BOUND)
+    if "F_s" in names and initial["F_s"] > 0.0:
+        lo[names.index("F_s")] = initial["F_c"] / initial["F_s"]  # ratio or value >= F_c
+    return lo, hi
 
 
 def _jacobian(f: Callable[[np.ndarray], np.ndarray], u: np.ndarray, r0: np.ndarray) -> np.ndarray:
@@ -315,8 +346,8 @@ def _select(
     prob: _Problem, cands: Sequence[str], initial: Mapping[str, float]
 ) -> tuple[list[str], dict[str, dict[str, Any]]]:
     """Greedy forward selection, most sensitive first, of identifiable candidates."""
-    scale = np.array([abs(initial[c]) or 1.0 for c in cands])
-    u0 = np.array([initial[c] for c in cands]) / scale
+    scale = np.array([initial[c] for c in cands])
+    u0 = np.ones(len(cands))
 
     def f(u: np.ndarray) -> np.ndarray:
         return prob.residuals(cands, scale, u)
@@ -331,9 +362,13 @@ def _select(
         ok = bool(np.all(se <= REL_SE_MAX) and np.all(vif <= VIF_MAX))
         if ok:
             chosen = trial
-        why = "fitted" if ok else ("insensitive" if se[-1] > REL_SE_MAX else "confounded")
-        if not ok and se[-1] <= REL_SE_MAX and vif[-1] <= VIF_MAX:
-            why = "confounds a fitted parameter"
+            why = "fitted"
+        elif vif[-1] > VIF_MAX:
+            why = "confounded"  # its effect is (nearly) a mix of the fitted ones'
+        elif se[-1] > REL_SE_MAX:
+            why = "insensitive"  # the trace does not pin it down
+        else:
+            why = "spoils a fitted parameter"  # would blur one already chosen
         info[cands[i]] = {
             "rel_se_apriori": float(se[-1]),
             "vif": float(vif[-1]),
@@ -341,6 +376,32 @@ def _select(
             "decision": why,
         }
     return [cands[i] for i in sorted(chosen)], info
+
+
+class _Meter:
+    """Progress of one calibration: the identifiability step fills the first 10 %, the fit
+    approaches 95 % (``1 - exp(-k / (8 (n + 1)))``: a fit takes about 5-15 Jacobians)."""
+
+    def __init__(self, progress: Progress | None, n_select: int) -> None:
+        self.progress, self.n_select = progress, n_select
+        self.k, self.n_fit = 0, 0
+
+    def fit(self, n_params: int) -> None:
+        self.k, self.n_fit = 0, n_params
+
+    def tick(self) -> None:
+        self.k += 1
+        if self.progress is None:
+            return
+        if self.n_fit == 0:
+            self.progress(0.1 * self.k / self.n_select, f"identifiability: simulation {self.k}")
+        else:
+            f = 0.1 + 0.85 * (1.0 - math.exp(-self.k / (8.0 * (self.n_fit + 1))))
+            self.progress(f, f"least squares: simulation {self.k}")
+
+    def done(self, n_steps: int, cost: float) -> None:
+        if self.progress is not None:
+            self.progress(1.0, f"done: {n_steps} least-squares steps, cost {cost:.4g}")
 
 
 def calibrate(
@@ -411,28 +472,29 @@ def calibrate(
         raise ValueError(f"params: unknown parameters {unknown} for axis {axis.name}")
     if len(set(cands)) != len(cands) or not cands:
         raise ValueError(f"params: {cands!r} must be distinct, at least one")
-    initial = {p: allv[p] for p in allv}
+    zero = [p for p in cands if allv[p] == 0.0]
+    if zero and params is not None:
+        raise ValueError(
+            f"params: {zero} are 0 in the start model; give them a non-zero start value "
+            "(with_overrides): parameters are fitted relative to it"
+        )
+    cands = [p for p in cands if p not in zero]
+    initial = dict(allv)
 
-    n_guess = [0, len(cands) + 1 if params is None else 0, max_nfev * (len(cands) + 1)]
-
-    def tick() -> None:
-        n_guess[0] += 1
-        if progress is not None:
-            total = n_guess[1] + n_guess[2]
-            progress(min(0.95, n_guess[0] / total), f"simulation {n_guess[0]}")
-
-    prob = _Problem(axis, t, x_ref, meas, sigma, x0, initial, tick)
+    meter = _Meter(progress, len(cands) + 1 if params is None else 0)
+    prob = _Problem(axis, t, x_ref, meas, sigma, x0, initial, meter.tick)
     selection: dict[str, dict[str, Any]] = {}
     if params is None:
         cands, selection = _select(prob, cands, initial)
+        for p in zero:
+            selection[p] = {"decision": "zero in the start model"}
         if not cands:
             raise ValueError("calibrate: no candidate parameter is identifiable from this trace")
-        n_guess[2] = max_nfev * (len(cands) + 1)
+    meter.fit(len(cands))
     names = tuple(cands)
-    scale = np.array([abs(initial[p]) or 1.0 for p in names])  # u = p / scale, 1 at the start
-    u0 = np.array([1.0 if initial[p] else 0.0 for p in names])
-    lo = np.array([0.0 if p in _NON_NEGATIVE else 1.0 / _BOUND for p in names])
-    hi = np.full(len(names), _BOUND)
+    scale = np.array([initial[p] for p in names])  # u = p / scale, 1 at the start
+    u0 = np.ones(len(names))
+    lo, hi = _bounds(names, initial)
 
     def f(u: np.ndarray) -> np.ndarray:
         return prob.residuals(names, scale, u)
@@ -442,19 +504,20 @@ def calibrate(
         f, u0, bounds=(lo, hi), method="trf", diff_step=DIFF_STEP, x_scale=1.0, max_nfev=max_nfev
     )
     splits = np.cumsum([v.size for v in meas.values()])[:-1]
-    cov_u = _covariance(np.asarray(fit.jac), fit.fun, splits, len(names))
-    sd = np.sqrt(np.maximum(np.diag(cov_u), 0.0))
-    corr = cov_u / np.outer(np.maximum(sd, 1e-300), np.maximum(sd, 1e-300))
-    se = dict(zip(names, (sd * scale).tolist(), strict=True))
+    G = _values_jacobian(names, scale, fit.x)
+    cov = G @ _covariance(np.asarray(fit.jac), fit.fun, splits, len(names)) @ G.T
+    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        corr = np.where(np.outer(sd, sd) > 0.0, cov / np.outer(sd, sd), 0.0)
+    se = dict(zip(names, sd.tolist(), strict=True))
     q = float(stats.t.ppf(0.975, max(fit.fun.size - len(names), 1)))
-    values = dict(zip(names, (fit.x * scale).tolist(), strict=True))
+    values = _values(names, scale, fit.x)
 
     def rms(r: np.ndarray) -> dict[str, float]:
         parts = zip(meas, np.split(r, splits), strict=True)
         return {s: float(np.sqrt(np.mean((p * sigma[s]) ** 2))) for s, p in parts}
 
-    if progress is not None:
-        progress(1.0, "done")
+    meter.done(fit.nfev, float(fit.cost))
     over = _overrides(initial, values)
     return CalibrationResult(
         axis=with_overrides(axis, over),

@@ -185,6 +185,8 @@ def test_bad_requests_name_the_problem() -> None:
     still = {"i_q": np.zeros(t.size)}
     with pytest.raises(ValueError, match="unknown parameters"):
         calibrate(X, t, x, still, params=["F_coulomb"])
+    with pytest.raises(ValueError, match="0 in the start model"):
+        calibrate(X, t, x, still, params=["backlash"])
     with pytest.raises(ValueError, match="shape"):
         calibrate(X, t, x, {"i_q": np.zeros(3)})
     # an axis at rest excites nothing
