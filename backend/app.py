@@ -11,10 +11,13 @@ from fastapi.staticfiles import StaticFiles
 
 from backend import __version__, demo, migrations
 from backend.api import errors
-from backend.api.routes import frontend, health, machines, uploads
+from backend.api.routes import ae, axes, frontend, health, jobs, machines, simulate, uploads
+from backend.api.routes import viewer as viewer_routes
 from backend.db import Database
+from backend.jobs.runner import Handler, JobRunner
 from backend.settings import Settings, get_settings
 from backend.storage import spool
+from backend.viewer import Viewer
 
 log = logging.getLogger("axiswatch")
 
@@ -33,8 +36,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             log.warning("removed %d unacknowledged spool file(s) left by an earlier run", swept)
         if settings.demo:
             demo.install(db, settings)
+        app.state.runner.start()
+        if settings.viewer_enabled:
+            app.state.viewer = Viewer(settings.data_dir / "recordings", port=settings.viser_port)
+            app.state.viewer.start()
         log.info("AxisWatch %s ready, database %s", __version__, _redacted(db.url))
         yield
+        if app.state.viewer is not None:
+            app.state.viewer.stop()
+            app.state.viewer = None
+        app.state.runner.stop()
         db.dispose()
 
     app = FastAPI(
@@ -45,16 +56,45 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     app.state.db = db
+    app.state.viewer = None
+    app.state.runner = JobRunner(db, job_handlers(), warm_up=warm_up)
     errors.install(app)
 
     api = APIRouter(prefix="/api/v1")
     api.include_router(health.router)
     api.include_router(machines.router)
     api.include_router(uploads.router)
+    api.include_router(jobs.router)
+    api.include_router(axes.router)
+    api.include_router(simulate.router)
+    api.include_router(ae.router)
+    api.include_router(viewer_routes.router)
     app.include_router(api)
+    app.include_router(viewer_routes.client_router)
     app.include_router(frontend.router)
     app.mount("/static", StaticFiles(directory=frontend.FRONTEND_DIR), name="static")
     return app
+
+
+def job_handlers() -> dict[str, Handler]:
+    """Job kind -> handler. Imported here so the science loads once, at start."""
+    from backend.services.ae_features import run_features_job
+    from backend.services.calibration import run_calibrate_job
+    from backend.services.comparison import run_compare_job
+
+    return {
+        "compare": run_compare_job,
+        "calibrate": run_calibrate_job,
+        "ae_features": run_features_job,
+    }
+
+
+def warm_up() -> None:
+    import sim_core
+    import sim_core.ae
+
+    sim_core.warm_up()
+    sim_core.ae.warm_up()
 
 
 def _redacted(url: str) -> str:

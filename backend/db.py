@@ -67,10 +67,10 @@ class Database:
 
     @contextmanager
     def read(self) -> Iterator[Session]:
-        """A read-only session; nothing it does is committed."""
+        """A read-only session; nothing it does is committed. Objects loaded in it stay
+        readable after it closes (closing releases the connection without expiring them)."""
         with self._read() as session:
             yield session
-            session.rollback()
 
     def dispose(self) -> None:
         self.engine.dispose()

@@ -13,14 +13,14 @@ import io
 import logging
 import math
 from datetime import UTC, datetime
+from typing import Any
 
 import numpy as np
-from scipy import signal
 from sqlalchemy import select
 
 from backend.db import Database
-from backend.ingest.sinumerik_writer import sinumerik_signal, write_sinumerik
-from backend.models import Axis, Machine
+from backend.demo_traces import simulated_trace_xml
+from backend.models import Axis, Job, Machine
 from backend.services import uploads
 from backend.settings import Settings
 from sim_core.machines import GANTRY_AXES, GEISS_AXES
@@ -30,7 +30,6 @@ log = logging.getLogger(__name__)
 DEMO_LABEL = "demo data"
 MACHINE_NAME = "GEISS"
 DEG = math.pi / 180.0
-KV_SIEMENS_TO_SI = 1000.0 / 60.0  # 1 (m/min)/mm = 16.6667 1/s (thesis eq. 4-4)
 
 
 _LINEAR_DRIVE = (
@@ -68,7 +67,11 @@ def geiss_axes() -> list[Axis]:
 
 
 def install(db: Database, settings: Settings) -> None:
-    """Create the GEISS machine (if absent) and store the demo uploads (if absent)."""
+    """Create the GEISS machine (if absent) and store the demo uploads (if absent).
+
+    The healthy Y1 trace is calibrated as Y1's reference model (a queued job), so the
+    later "worn" trace is compared against it and its re-fit shows the friction drift.
+    """
     with db.write() as session:
         if session.scalar(select(Machine).where(Machine.name == MACHINE_NAME)) is None:
             machine = Machine(
@@ -82,27 +85,58 @@ def install(db: Database, settings: Settings) -> None:
             session.add(machine)
             log.info("created demo machine %s with axes %s", MACHINE_NAME, ", ".join(GEISS_AXES))
     created = 0
-    for filename, content, meta in demo_uploads():
-        _, new = uploads.store_bytes(
+    for filename, content, meta, after in demo_uploads():
+        upload_id, new = uploads.store_bytes(
             db, settings.spool_dir, content, filename, meta, chunk_bytes=settings.blob_chunk_bytes
         )
         created += new
+        if new and after:
+            with db.write() as session:
+                session.add_all(
+                    Job(upload_id=upload_id, kind=kind, args=args) for kind, args in after
+                )
     if created:
         log.info("stored %d demo upload(s), labelled %r", created, DEMO_LABEL)
 
 
-def demo_uploads() -> list[tuple[str, bytes, uploads.UploadMeta]]:
-    """The generated demo files: (file name, content, metadata)."""
-    trace_meta = uploads.UploadMeta(
-        machine=MACHINE_NAME,
-        axis="Y1",
-        direction="+",
-        feed_m_s=10000 * uploads.MM_PER_MIN,
-        recorded_at=datetime(2026, 1, 12, 9, 30, tzinfo=UTC),
-        label=DEMO_LABEL,
-        is_demo=True,
-    )
-    files = [("DEMO-Y1_trapezoid_10000mm_min_trace.xml", y1_trace_xml(), trace_meta)]
+# Friction raised 30 % (Coulomb, static and viscous): the wear the worn demo trace shows.
+WORN_FRICTION = {"F_c": 150.0 * 1.3, "F_s": 195.0 * 1.3, "sigma": 200.0 * 1.3}
+
+DemoFile = tuple[str, bytes, uploads.UploadMeta, list[tuple[str, dict[str, Any]]]]
+
+
+def demo_uploads() -> list[DemoFile]:
+    """The generated demo files in upload order: (file name, content, metadata, jobs to
+    queue after it)."""
+    files: list[DemoFile] = []
+    traces: list[tuple[str, datetime, dict[str, float], int, list[tuple[str, dict[str, Any]]]]] = [
+        (
+            "DEMO-Y1_reference_healthy_trace.xml",
+            datetime(2026, 1, 12, 9, 30, tzinfo=UTC),
+            {},
+            1,
+            [("calibrate", {"reference": True, "name": "Y1 reference (demo data, healthy)"})],
+        ),
+        (
+            "DEMO-Y1_after_6_months_friction_up_30pct_trace.xml",
+            datetime(2026, 7, 13, 9, 30, tzinfo=UTC),
+            WORN_FRICTION,
+            2,
+            [("calibrate", {"reference": False, "name": "Y1 drift fit (demo data, worn)"})],
+        ),
+    ]
+    for name, when, overrides, seed, after in traces:
+        meta = uploads.UploadMeta(
+            machine=MACHINE_NAME,
+            axis="Y1",
+            direction="+",
+            feed_m_s=10000 * uploads.MM_PER_MIN,
+            recorded_at=when,
+            label=DEMO_LABEL,
+            is_demo=True,
+        )
+        xml = simulated_trace_xml("Y1", overrides=overrides, seed=seed, start_time=when)
+        files.append((name, xml, meta, after))
     for axis, direction, feed_mm_min, seed in (("Y1", "+", 10000, 1), ("Y2", "-", 20000, 2)):
         meta = uploads.UploadMeta(
             machine=MACHINE_NAME,
@@ -114,77 +148,8 @@ def demo_uploads() -> list[tuple[str, bytes, uploads.UploadMeta]]:
         )
         sign = "plus" if direction == "+" else "minus"
         name = f"DEMO-{axis}_{sign}_{feed_mm_min}mm_min_AE.csv"
-        files.append((name, ae_capture_csv(feed_mm_min, seed), meta))
+        files.append((name, ae_capture_csv(feed_mm_min, seed), meta, []))
     return files
-
-
-def y1_trace_xml(*, feed_mm_min: float = 10000.0, T_s: float = 0.002) -> bytes:
-    """A SINUMERIK Operate trace of a Y1 move 100 -> 600 mm and back, in the real format.
-
-    The setpoint is a trapezoidal move (feed ``feed_mm_min``, 1 m/s^2); the "actual"
-    position is that setpoint through the simplified closed position loop of thesis
-    eq. 4-2, G(s) = Kv / (T_v s^2 + s + Kv), with Kv = 2 (m/min)/mm and T_v = 4 ms, plus
-    0.2 um encoder-like noise. A kinematic stand-in for a measurement, labelled demo data.
-    """
-    kv = 2.0 * KV_SIEMENS_TO_SI  # 2 (m/min)/mm: a common 840D setting for a gantry axis
-    T_v = 0.004  # s, chosen because it keeps Kv well below 1/(4 T_v) (eq. 4-3)
-    v = feed_mm_min * uploads.MM_PER_MIN
-    a = 1.0  # m/s^2, chosen because it is a gentle gantry acceleration
-    t = np.arange(0.0, 8.0, T_s)
-    x_ref = 0.1 + _trapezoid(t - 0.5, 0.5, v, a) - _trapezoid(t - 4.5, 0.5, v, a)
-    _, x_act, _ = signal.lsim(([kv], [T_v, 1.0, kv]), x_ref - x_ref[0], t)
-    x_act = x_act + x_ref[0] + np.random.default_rng(3).normal(0.0, 0.2e-6, t.size)
-    v_ref = np.gradient(x_ref, T_s)
-    name = "/Nck/!SD/nckServoData{} [u1, 2]"
-    signals = [
-        sinumerik_signal(
-            name.format("CmdPos1stEnc64"),
-            x_ref,
-            T_s,
-            axis_name="Y1",
-            description="position setpoint (demo data)",
-        ),
-        sinumerik_signal(
-            name.format("ActPos1stEnc64"),
-            x_act,
-            T_s,
-            axis_name="Y1",
-            description="actual position meas. system 1 (demo data)",
-        ),
-        sinumerik_signal(
-            name.format("CtrlDev64"),
-            x_ref - x_act,
-            T_s,
-            axis_name="Y1",
-            description="control deviation (demo data)",
-        ),
-        sinumerik_signal(
-            name.format("CmdVelCtrlIn64"),
-            v_ref[::2],
-            2 * T_s,
-            axis_name="Y1",
-            description="velocity setpoint, IPO cycle (demo data)",
-        ),
-    ]
-    out = io.BytesIO()
-    write_sinumerik(out, signals, start_time=datetime(2026, 1, 12, 9, 30, tzinfo=UTC))
-    return out.getvalue()
-
-
-def _trapezoid(t: np.ndarray, distance: float, v: float, a: float) -> np.ndarray:
-    """Position of a trapezoidal-velocity move of ``distance`` m starting at t = 0."""
-    t_a = v / a
-    if a * t_a**2 > distance:  # triangular: never reaches v
-        t_a = math.sqrt(distance / a)
-        v = a * t_a
-    t_c = distance / v - t_a
-    t_end = 2 * t_a + t_c
-    tc = np.clip(t, 0.0, t_end)
-    accel = 0.5 * a * np.minimum(tc, t_a) ** 2
-    cruise = v * np.clip(tc - t_a, 0.0, t_c)
-    td = np.clip(tc - t_a - t_c, 0.0, t_a)
-    decel = v * td - 0.5 * a * td**2
-    return accel + cruise + decel
 
 
 def ae_capture_csv(feed_mm_min: float, seed: int, *, fs: float = 1e6, n: int = 32768) -> bytes:

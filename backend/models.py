@@ -120,6 +120,8 @@ class Upload(Base):
     error: Mapped[str | None] = mapped_column(Text, nullable=True)
     is_demo: Mapped[bool] = mapped_column(Boolean, default=False)
     label: Mapped[str] = mapped_column(String(128), default="")
+    # What parsing found (signal / record counts, sample rates, axes), for listings.
+    summary: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
 
     machine: Mapped[Machine] = relationship()
     axis: Mapped[Axis | None] = relationship()
@@ -153,3 +155,99 @@ class Result(Base):
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
     payload: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
     data: Mapped[bytes | None] = mapped_column(LargeBinary, nullable=True)
+
+
+class Signal(Base):
+    """One parsed trace signal, stored columnar: values (and times unless uniform) as
+    little-endian float64 BLOBs, never one row per sample."""
+
+    __tablename__ = "signals"
+    __table_args__ = (UniqueConstraint("upload_id", "signal_id"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    upload_id: Mapped[int] = mapped_column(ForeignKey("uploads.id", ondelete="CASCADE"))
+    signal_id: Mapped[str] = mapped_column(String(64))
+    name: Mapped[str] = mapped_column(Text)
+    variable: Mapped[str] = mapped_column(String(128), default="")
+    axis_number: Mapped[int | None] = mapped_column(Integer, nullable=True)
+    axis_name: Mapped[str | None] = mapped_column(String(16), nullable=True)
+    kind: Mapped[str] = mapped_column(String(32))
+    unit: Mapped[str] = mapped_column(String(16), default="")
+    file_unit: Mapped[str] = mapped_column(String(16), default="")
+    interval_s: Mapped[float] = mapped_column(Float)
+    n: Mapped[int] = mapped_column(Integer)
+    t0_s: Mapped[float] = mapped_column(Float)
+    # NULL when the samples sit on the uniform grid t0_s + k * interval_s.
+    time: Mapped[bytes | None] = mapped_column(LargeBinary, nullable=True)
+    value: Mapped[bytes] = mapped_column(LargeBinary)
+
+
+class Job(Base):
+    """A unit of processing for an upload, run off the request path."""
+
+    __tablename__ = "jobs"
+    __table_args__ = (
+        CheckConstraint("status IN ('queued', 'processing', 'done', 'failed')", name="job_status"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    upload_id: Mapped[int] = mapped_column(ForeignKey("uploads.id", ondelete="CASCADE"))
+    kind: Mapped[str] = mapped_column(String(32))
+    status: Mapped[str] = mapped_column(String(16), default="queued")
+    progress: Mapped[float] = mapped_column(Float, default=0.0)
+    message: Mapped[str] = mapped_column(Text, default="")
+    error: Mapped[str | None] = mapped_column(Text, nullable=True)
+    attempts: Mapped[int] = mapped_column(Integer, default=0)
+    args: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    started_at: Mapped[datetime | None] = mapped_column(UTCDateTime, nullable=True)
+    finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime, nullable=True)
+
+
+class ParameterSet(Base):
+    """Model parameters of one axis: a calibration result, or a set saved by a user.
+
+    ``values`` maps the flat sim_core parameter names to SI values; ``ci`` holds the
+    95 % confidence half-widths of fitted values; ``upload_id`` and ``model_version``
+    are the provenance of a calibration.
+    """
+
+    __tablename__ = "parameter_sets"
+    __table_args__ = (
+        CheckConstraint("source IN ('calibration', 'user')", name="parameter_set_source"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    axis_id: Mapped[int] = mapped_column(ForeignKey("axes.id", ondelete="CASCADE"))
+    name: Mapped[str] = mapped_column(String(128))
+    source: Mapped[str] = mapped_column(String(16))
+    # The axis's reference model: later traces are compared against the newest one.
+    is_reference: Mapped[bool] = mapped_column(Boolean, default=False)
+    upload_id: Mapped[int | None] = mapped_column(
+        ForeignKey("uploads.id", ondelete="SET NULL"), nullable=True
+    )
+    model_version: Mapped[str] = mapped_column(String(32), default="")
+    values: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
+    ci: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
+    fit: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+
+class AERecordRow(Base):
+    """One AE record (a transient or a TiePie record) of an upload, samples in volts as a
+    little-endian float32 BLOB (the instruments' 12-16 bit ADCs lose nothing in float32)."""
+
+    __tablename__ = "ae_records"
+    __table_args__ = (UniqueConstraint("upload_id", "index"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    upload_id: Mapped[int] = mapped_column(ForeignKey("uploads.id", ondelete="CASCADE"))
+    index: Mapped[int] = mapped_column(Integer)
+    channel: Mapped[str] = mapped_column(String(32), default="1")
+    sample_rate_hz: Mapped[float] = mapped_column(Float)
+    pretrigger: Mapped[int] = mapped_column(Integer, default=0)
+    timestamp: Mapped[datetime | None] = mapped_column(UTCDateTime, nullable=True)
+    time_s: Mapped[float | None] = mapped_column(Float, nullable=True)
+    threshold_v: Mapped[float | None] = mapped_column(Float, nullable=True)
+    n: Mapped[int] = mapped_column(Integer)
+    samples: Mapped[bytes] = mapped_column(LargeBinary)

@@ -38,6 +38,10 @@ class Settings(BaseSettings):
     # small enough that one row never weighs on memory.
     blob_chunk_bytes: int = Field(1 * MiB, ge=4096)
     sqlite_busy_timeout_ms: int = Field(10_000, ge=0)
+    # The 3D view: viser binds 127.0.0.1 on this port (0: the OS picks a free one; the port it
+    # really got is logged) and the app proxies its websocket at /viser.
+    viewer_enabled: bool = True
+    viser_port: int = Field(0, ge=0, le=65535)
 
     @model_validator(mode="after")
     def _refuse_unsafe_outside_development(self) -> Settings:

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import math
 from datetime import datetime
-from typing import Literal
+from typing import Any, Literal
 
 from pydantic import BaseModel
 
-from backend.models import Axis, Machine, Upload
+from backend.models import Axis, Job, Machine, Upload
 from backend.services.uploads import MM_PER_MIN
 
 
@@ -85,6 +85,7 @@ class UploadOut(BaseModel):
     error: str | None
     is_demo: bool
     label: str
+    summary: dict[str, Any]
 
     @classmethod
     def of(cls, upload: Upload) -> UploadOut:
@@ -104,4 +105,50 @@ class UploadOut(BaseModel):
             error=upload.error,
             is_demo=upload.is_demo,
             label=upload.label,
+            summary=upload.summary or {},
         )
+
+
+class JobOut(BaseModel):
+    id: int
+    upload_id: int
+    kind: str
+    status: str
+    progress: float
+    message: str
+    error: str | None
+    attempts: int
+    created_at: datetime
+    started_at: datetime | None
+    finished_at: datetime | None
+
+    @classmethod
+    def of(cls, job: Job) -> JobOut:
+        return cls.model_validate(job, from_attributes=True)
+
+
+class SignalOut(BaseModel):
+    id: str
+    name: str
+    kind: str
+    unit: str
+    axis: str | None
+    interval_s: float
+    n: int
+
+
+class UploadDetail(UploadOut):
+    jobs: list[JobOut]
+    signals: list[SignalOut]
+
+
+class TraceSignalOut(SignalOut):
+    t: list[float]
+    v: list[float]
+    downsampled: bool
+
+
+class TraceOut(BaseModel):
+    upload_id: int
+    max_points: int
+    signals: list[TraceSignalOut]

@@ -21,7 +21,8 @@ from sqlalchemy.orm import Session
 
 from backend.db import Database
 from backend.ingest.sniff import HEAD_BYTES, KINDS, sniff_kind
-from backend.models import Axis, Machine, Upload, UploadChunk
+from backend.models import Axis, Job, Machine, Upload, UploadChunk
+from backend.services.ingest import AxisInfo, ingest
 from backend.storage.spool import SPOOL_SUFFIX, SpooledFile
 
 MM_PER_MIN = 1e-3 / 60.0  # 1 mm/min in m/s
@@ -93,12 +94,18 @@ def parse_meta(fields: Mapping[str, str]) -> UploadMeta:
 
 
 def store(
-    db: Database, spooled: SpooledFile, meta: UploadMeta, *, chunk_bytes: int
+    db: Database,
+    spooled: SpooledFile,
+    meta: UploadMeta,
+    *,
+    chunk_bytes: int,
+    fields: Mapping[str, str] | None = None,
 ) -> tuple[int, bool]:
-    """Store a spooled file with its metadata. Returns ``(upload_id, created)``.
+    """Parse and store a spooled file with its metadata. Returns ``(upload_id, created)``.
 
     The same content (by SHA-256) stored before returns that upload and ``created=False``.
-    The spool file is removed in every case.
+    A file that fails to parse raises :class:`~backend.ingest.errors.IngestError` and
+    nothing is stored. The spool file is removed in every case.
     """
     try:
         if spooled.size == 0:
@@ -111,28 +118,41 @@ def store(
                 + ", ".join(KINDS.values()),
                 "file",
             )
+        with db.read() as session:
+            _, axis, axes = _resolve_axis(session, meta)
+            existing = session.scalar(select(Upload.id).where(Upload.sha256 == spooled.sha256))
+        if existing is not None:
+            return existing, False
+        # The slow part, outside any transaction: parse the whole file.
+        ingested = ingest(spooled.path, kind, spooled.head, fields or {}, axes)
         with db.write() as session:
-            machine, axis = _resolve_axis(session, meta)
-            existing = session.scalar(select(Upload).where(Upload.sha256 == spooled.sha256))
-            if existing is not None:
-                return existing.id, False
+            machine, axis, _ = _resolve_axis(session, meta)
+            existing = session.scalar(select(Upload.id).where(Upload.sha256 == spooled.sha256))
+            if existing is not None:  # the same file arrived twice at once
+                return existing, False
             upload = Upload(
                 machine_id=machine.id,
                 axis_id=axis.id if axis else None,
                 original_filename=_display_name(spooled.filename),
-                kind=kind,
+                kind=ingested.kind,
                 size_bytes=spooled.size,
                 sha256=spooled.sha256,
                 direction=meta.direction,
                 feed_m_s=meta.feed_m_s,
                 recorded_at=meta.recorded_at,
-                status="stored",
+                status="queued" if ingested.jobs else "stored",
+                summary=ingested.summary,
                 is_demo=meta.is_demo,
                 label=meta.label,
             )
             session.add(upload)
             session.flush()
             _write_chunks(session, upload.id, spooled.path, chunk_bytes)
+            ingested.persist(session, upload.id)
+            session.add_all(
+                Job(upload_id=upload.id, kind=k, args=ingested.job_args.get(k, {}))
+                for k in ingested.jobs
+            )
             return upload.id, True
     finally:
         spooled.path.unlink(missing_ok=True)
@@ -183,16 +203,21 @@ def stored_size(session: Session, upload_id: int) -> int:
     )
 
 
-def _resolve_axis(session: Session, meta: UploadMeta) -> tuple[Machine, Axis | None]:
+def _resolve_axis(session: Session, meta: UploadMeta) -> tuple[Machine, Axis | None, AxisInfo]:
     machine = session.scalar(select(Machine).where(Machine.name == meta.machine))
     if machine is None:
         known = ", ".join(session.scalars(select(Machine.name).order_by(Machine.name))) or "none"
         raise UploadError(422, f"unknown machine {meta.machine!r} (known: {known})", "machine")
+    info = AxisInfo(
+        upload_axis=meta.axis,
+        rotary=frozenset(a.name for a in machine.axes if a.kind == "rotary"),
+        known=frozenset(a.name for a in machine.axes),
+    )
     if meta.axis is None:
-        return machine, None
+        return machine, None, info
     for axis in machine.axes:
         if axis.name == meta.axis:
-            return machine, axis
+            return machine, axis, info
     known = ", ".join(a.name for a in machine.axes)
     raise UploadError(
         422, f"unknown axis {meta.axis!r} on machine {machine.name!r} (known: {known})", "axis"

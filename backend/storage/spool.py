@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import os
 import secrets
+import shutil
 from collections.abc import AsyncIterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -62,6 +63,9 @@ def sweep(spool_dir: Path) -> int:
     for leftover in spool_dir.glob("*" + SPOOL_SUFFIX):
         leftover.unlink(missing_ok=True)
         removed += 1
+    for scratch in spool_dir.glob("axiswatch-*"):  # a parser's scratch dir (symlinks only)
+        if scratch.is_dir():
+            shutil.rmtree(scratch, ignore_errors=True)
     return removed
 
 

@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 from alembic.autogenerate import compare_metadata
 from alembic.migration import MigrationContext
+from alembic.script import ScriptDirectory
 from sqlalchemy import event, text
 
 from backend import migrations
@@ -101,4 +102,5 @@ def test_migrations_match_the_models(db: Database) -> None:
 def test_migrations_are_idempotent(db: Database) -> None:
     migrations.upgrade(db.engine)
     with db.read() as session:
-        assert session.execute(text("SELECT version_num FROM alembic_version")).scalar() == "0001"
+        current = session.execute(text("SELECT version_num FROM alembic_version")).scalar()
+    assert current == ScriptDirectory.from_config(migrations.alembic_config()).get_current_head()

@@ -59,7 +59,7 @@ def stored_bytes(server: Server, upload_id: int) -> bytes:
 def post(
     client: httpx.Client, content: bytes, filename: str = "capture.npy", **fields: str
 ) -> httpx.Response:
-    data = {"machine": "GEISS", "axis": "Y1", **fields}
+    data = {"machine": "GEISS", "axis": "Y1", "sample_rate_hz": "1000000", **fields}
     data = {k: v for k, v in data.items() if v is not None}
     return client.post("/api/v1/uploads", data=data, files={"file": (filename, content)})
 
@@ -76,7 +76,7 @@ def test_upload_is_stored_whole_and_its_sha256_matches(
     digest = hashlib.sha256(content).hexdigest()
     assert body["sha256"] == digest
     assert body["kind"] == "npy"
-    assert body["status"] == "stored"
+    assert body["status"] == "queued"  # its AE features job
     # The bytes in the database file itself, not just what the API says.
     assert hashlib.sha256(stored_bytes(server, body["id"])).hexdigest() == digest
     assert client.get(f"/api/v1/uploads/{body['id']}/content").content == content
@@ -184,7 +184,7 @@ def test_client_filename_is_metadata_only(client: httpx.Client, server: Server) 
 def test_demo_uploads_are_labelled_demo_data(client: httpx.Client) -> None:
     demo = [u for u in client.get("/api/v1/uploads").json() if u["is_demo"]]
     assert demo, "the --demo server stores demo uploads"
-    assert {"sinumerik_trace", "csv"} <= {u["kind"] for u in demo}
+    assert {"sinumerik_trace", "tiepie_csv"} <= {u["kind"] for u in demo}
     for u in demo:
         assert u["label"] == "demo data"
         assert u["original_filename"].startswith("DEMO-")

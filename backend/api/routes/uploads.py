@@ -10,11 +10,21 @@ from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, StreamingResponse
 from sqlalchemy import select
-from sqlalchemy.orm import joinedload
+from sqlalchemy.orm import Session, joinedload
 
 from backend.api.deps import DatabaseDep, ReadSessionDep, SettingsDep
-from backend.api.schemas import UploadCreated, UploadOut
-from backend.models import Axis, Machine, Upload
+from backend.api.schemas import (
+    JobOut,
+    SignalOut,
+    TraceOut,
+    TraceSignalOut,
+    UploadCreated,
+    UploadDetail,
+    UploadOut,
+)
+from backend.jobs import runner
+from backend.models import Axis, Job, Machine, Signal, Upload
+from backend.services import comparison, downsample, signals
 from backend.services import uploads as service
 from backend.storage.spool import spool_multipart
 
@@ -65,10 +75,17 @@ async def create_upload(request: Request, db: DatabaseDep, settings: SettingsDep
             raise service.UploadError(422, "multipart part 'file' is required", "file")
         meta = service.parse_meta(spooled.fields)
         upload_id, created = await run_in_threadpool(
-            service.store, db, spooled.file, meta, chunk_bytes=settings.blob_chunk_bytes
+            service.store,
+            db,
+            spooled.file,
+            meta,
+            chunk_bytes=settings.blob_chunk_bytes,
+            fields=spooled.fields,
         )
     finally:
         spooled.discard()
+    if created:
+        request.app.state.runner.wake()
     with db.read() as session:
         upload = session.get_one(Upload, upload_id)
         body = UploadCreated(
@@ -95,14 +112,67 @@ def list_uploads(
     return [UploadOut.of(u) for u in session.scalars(query)]
 
 
-@router.get("/{upload_id}", response_model=UploadOut)
-def get_upload(upload_id: int, session: ReadSessionDep) -> UploadOut:
-    upload = session.get(
-        Upload, upload_id, options=[joinedload(Upload.machine), joinedload(Upload.axis)]
+@router.get("/{upload_id}", response_model=UploadDetail)
+def get_upload(upload_id: int, session: ReadSessionDep) -> UploadDetail:
+    """An upload with its processing jobs (status, progress, error) and parsed signals."""
+    upload = _get(session, upload_id)
+    jobs = session.scalars(select(Job).where(Job.upload_id == upload_id).order_by(Job.id))
+    return UploadDetail(
+        **UploadOut.of(upload).model_dump(),
+        jobs=[JobOut.of(j) for j in jobs],
+        signals=[_signal_out(r) for r in signals.signal_rows(session, upload_id)],
     )
-    if upload is None:
-        raise HTTPException(404, f"upload {upload_id} not found")
-    return UploadOut.of(upload)
+
+
+@router.post("/{upload_id}/retry", response_model=UploadDetail)
+def retry_upload(upload_id: int, request: Request, db: DatabaseDep) -> UploadDetail:
+    """Queue the failed jobs of an upload again."""
+    with db.read() as session:
+        _get(session, upload_id)
+    if runner.retry(db, upload_id) == 0:
+        raise HTTPException(409, f"upload {upload_id} has no failed job to retry")
+    request.app.state.runner.wake()
+    with db.read() as session:
+        return get_upload(upload_id, session)
+
+
+@router.get("/{upload_id}/trace", response_model=TraceOut)
+def get_trace(
+    upload_id: int,
+    session: ReadSessionDep,
+    signals_: Annotated[
+        str | None, Query(alias="signals", description="comma-separated signal ids (default all)")
+    ] = None,
+    max_points: Annotated[int, Query(ge=2, le=200_000)] = 2000,
+    t_min: float | None = None,
+    t_max: float | None = None,
+) -> TraceOut:
+    """Trace signals in SI, min/max-downsampled to at most ``max_points`` per signal
+    within ``[t_min, t_max]`` (s) — re-fetch with a narrower window to zoom."""
+    _get(session, upload_id)
+    rows = signals.signal_rows(session, upload_id)
+    if not rows:
+        raise HTTPException(404, f"upload {upload_id} has no parsed trace signals")
+    wanted = [s.strip() for s in signals_.split(",")] if signals_ else [r.signal_id for r in rows]
+    by_id = {r.signal_id: r for r in rows}
+    if unknown := [s for s in wanted if s not in by_id]:
+        raise HTTPException(
+            422, f"unknown signal(s) {', '.join(unknown)}; this trace has {', '.join(by_id)}"
+        )
+    out = []
+    for sid in wanted:
+        sig = signals.to_trace_signal(by_id[sid])
+        part = downsample.window(sig.time, t_min, t_max)
+        t, v = downsample.minmax(sig.time[part], sig.value[part], max_points)
+        out.append(
+            TraceSignalOut(
+                **_signal_out(by_id[sid]).model_dump(),
+                t=t.tolist(),
+                v=v.tolist(),
+                downsampled=t.size < sig.time[part].size,
+            )
+        )
+    return TraceOut(upload_id=upload_id, max_points=max_points, signals=out)
 
 
 @router.get("/{upload_id}/content", response_class=StreamingResponse)
@@ -126,3 +196,54 @@ def download_upload(upload_id: int, db: DatabaseDep) -> StreamingResponse:
             "Content-Disposition": f"attachment; filename*=UTF-8''{quote(name)}",
         },
     )
+
+
+def _get(session: Session, upload_id: int) -> Upload:
+    upload = session.get(
+        Upload, upload_id, options=[joinedload(Upload.machine), joinedload(Upload.axis)]
+    )
+    if upload is None:
+        raise HTTPException(404, f"upload {upload_id} not found")
+    return upload
+
+
+def _signal_out(row: Signal) -> SignalOut:
+    return SignalOut(
+        id=row.signal_id,
+        name=row.name,
+        kind=row.kind,
+        unit=row.unit,
+        axis=row.axis_name,
+        interval_s=row.interval_s,
+        n=row.n,
+    )
+
+
+@router.get("/{upload_id}/comparison")
+def get_comparison(
+    upload_id: int,
+    session: ReadSessionDep,
+    max_points: Annotated[int, Query(ge=2, le=20_000)] = 2000,
+) -> dict[str, Any]:
+    """Model-vs-measured: metrics, and measured / model / residual series (SI) per signal,
+    min/max-downsampled to ``max_points``."""
+    upload = _get(session, upload_id)
+    result = comparison.get_result(session, upload_id, comparison.COMPARISON)
+    if result is None:
+        why = f": {upload.error}" if upload.error else ""
+        raise HTTPException(
+            404, f"upload {upload_id} has no comparison (status {upload.status}){why}"
+        )
+    series: dict[str, dict[str, dict[str, list[float]]]] = {}
+    if result.data:
+        for name, labels in comparison.unpack(result.data).items():
+            series[name] = {}
+            for label, (t, v) in labels.items():
+                t_d, v_d = downsample.minmax(t, v, max_points)
+                series[name][label] = {"t": t_d.tolist(), "v": v_d.tolist()}
+    return {
+        "upload_id": upload_id,
+        "created_at": result.created_at.isoformat(),
+        "metrics": result.payload,
+        "signals": series,
+    }

@@ -38,11 +38,11 @@ def _npy() -> bytes:
 @pytest.mark.parametrize(
     ("content", "kind"),
     [
-        (_mat(), "matlab"),
+        (_mat(), "mat"),
         (_wav(), "wav"),
         (_npy(), "npy"),
-        (b"Sample frequency;1000000\nTime;Ch1\n0;0,001\n1e-6;0,002\n", "csv"),
-        (b"t_s,x_mm\n0,1\n0.002,1.5\n", "csv"),
+        (b"Sample frequency;1000000\nTime;Ch1\n0;0,001\n1e-6;0,002\n2e-6;0,003\n", "csv"),
+        (b"t_s,x_mm\n0,1\n0.002,1.5\n0.004,2.0\n", "csv"),
         (b"TDSm\x00\x00\x00\x00", "tdms"),
         ((DATA / "sinumerik-trace" / "synthetic_Y1_trapezoid.xml").read_bytes(), "sinumerik_trace"),
     ],

@@ -1,0 +1,123 @@
+"""Per-axis model work: calibration from an upload, parameter history."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any
+
+from fastapi import APIRouter, HTTPException, Request
+from fastapi.responses import JSONResponse
+from pydantic import BaseModel, Field
+from sqlalchemy import select
+
+from backend.api.deps import DatabaseDep, ReadSessionDep
+from backend.models import Axis, Job, Machine, ParameterSet, Upload
+from backend.services import models
+from sim_core import parameter_names
+
+router = APIRouter(prefix="/axes", tags=["axes"])
+
+
+class CalibrateIn(BaseModel):
+    upload_id: int
+    params: list[str] | None = Field(
+        None, description="flat parameter names to fit (default: what the trace identifies)"
+    )
+    reference: bool = Field(True, description="make the result the axis's reference model")
+    name: str | None = Field(None, max_length=128)
+
+
+class ParameterSetOut(BaseModel):
+    id: int
+    name: str
+    source: str
+    is_reference: bool
+    upload_id: int | None
+    model_version: str
+    created_at: datetime
+    values: dict[str, float]
+    ci95: dict[str, list[float | None]] = Field(
+        description="95 % confidence interval (lo, hi) of each fitted value"
+    )
+    fit: dict[str, Any]
+
+
+class ParameterHistoryOut(BaseModel):
+    machine: str
+    axis: str
+    preset: dict[str, dict[str, Any]]
+    sets: list[ParameterSetOut]
+
+
+def _axis(session: Any, machine: str, axis: str) -> Axis:
+    found = session.scalar(
+        select(Axis).join(Machine).where(Machine.name == machine, Axis.name == axis)
+    )
+    if found is None:
+        raise HTTPException(404, f"axis {axis!r} of machine {machine!r} not found")
+    return found
+
+
+@router.post("/{machine}/{axis}/calibrate", status_code=202)
+def calibrate(
+    machine: str, axis: str, body: CalibrateIn, request: Request, db: DatabaseDep
+) -> JSONResponse:
+    """Queue a calibration of the axis's model to a trace upload; returns the job."""
+    with db.write() as session:
+        row = _axis(session, machine, axis)
+        upload = session.get(Upload, body.upload_id)
+        if upload is None:
+            raise HTTPException(422, f"upload_id: upload {body.upload_id} not found")
+        if upload.axis_id != row.id:
+            raise HTTPException(422, f"upload_id: upload {body.upload_id} is not a trace of {axis}")
+        models.preset(row)
+        if body.params:
+            known = parameter_names(axis)
+            if unknown := [p for p in body.params if p not in known]:
+                raise HTTPException(
+                    422, f"params: unknown parameter(s) {', '.join(unknown)} for axis {axis}"
+                )
+        job = Job(
+            upload_id=upload.id, kind="calibrate", args=body.model_dump(exclude={"upload_id"})
+        )
+        session.add(job)
+        session.flush()
+        job_id = job.id
+    request.app.state.runner.wake()
+    return JSONResponse({"job_id": job_id, "status": "queued"}, status_code=202)
+
+
+@router.get("/{machine}/{axis}/parameters", response_model=ParameterHistoryOut)
+def parameter_history(machine: str, axis: str, session: ReadSessionDep) -> ParameterHistoryOut:
+    """The preset values and every parameter set of the axis, oldest first (drift)."""
+    row = _axis(session, machine, axis)
+    models.preset(row)
+    sets = session.scalars(
+        select(ParameterSet)
+        .where(ParameterSet.axis_id == row.id)
+        .order_by(ParameterSet.created_at, ParameterSet.id)
+    )
+    preset = {
+        name: {"value": value, "unit": unit, "description": doc}
+        for name, (value, unit, doc) in parameter_names(axis).items()
+    }
+    return ParameterHistoryOut(
+        machine=machine,
+        axis=axis,
+        preset=preset,
+        sets=[
+            ParameterSetOut(
+                id=s.id,
+                name=s.name,
+                source=s.source,
+                is_reference=s.is_reference,
+                upload_id=s.upload_id,
+                model_version=s.model_version,
+                created_at=s.created_at,
+                values=s.values,
+                ci95=s.ci,
+                fit=s.fit,
+            )
+            for s in sets
+        ],
+    )

@@ -1,0 +1,1 @@
+"""The ``axiswatch`` subcommands, one module each."""

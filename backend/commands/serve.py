@@ -1,0 +1,50 @@
+"""``axiswatch serve``: the dashboard and API in one process."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("serve", help="run the dashboard and API")
+    p.add_argument("--host", default=None, help="bind address (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=None, help="TCP port (default 8000)")
+    p.add_argument(
+        "--data-dir",
+        type=Path,
+        default=None,
+        help="where the database lives (default ./axiswatch-data)",
+    )
+    p.add_argument(
+        "--demo", action="store_true", help="create the GEISS demo machine with labelled demo data"
+    )
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from backend.app import create_app
+    from backend.settings import get_settings
+
+    try:
+        settings = get_settings(
+            host=args.host, port=args.port, data_dir=args.data_dir, demo=args.demo or None
+        )
+    except ValueError as exc:
+        print(f"axiswatch serve: invalid settings: {exc}", file=sys.stderr)
+        return 2
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s")
+    app = create_app(settings)
+    print(
+        f"AxisWatch dashboard: http://{settings.host}:{settings.port}/  "
+        f"(data in {settings.data_dir.resolve()})",
+        flush=True,
+    )
+    # One process, one worker: the embedded SQLite default has a single writer, and the
+    # 3D viewer keeps its scene in this process.
+    uvicorn.run(app, host=settings.host, port=settings.port, workers=1, log_level="info")
+    return 0

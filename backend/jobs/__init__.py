@@ -1,0 +1,1 @@
+"""Processing off the request path: durable job rows and the in-process runner."""

@@ -1,0 +1,192 @@
+"""The ``ae_features`` job and the AE views (waveform, spectrum) of stored records.
+
+Hit threshold, in order: the form field ``threshold_v`` of the upload (kept in the
+job's args), the record's own (Vallen acquisition threshold), else
+:data:`AUTO_THRESHOLD_FACTOR` x the RMS of the quietest 10 ms window of the band-passed
+record — chosen because that window is the best estimate of the noise floor inside one
+record (the ASL idea), and 5x keeps Gaussian noise crossings rare (P(|x| > 5 sigma) ~ 6e-7).
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from typing import Any
+
+import numpy as np
+from sqlalchemy.orm import Session
+
+from backend.jobs.runner import JobContext
+from backend.models import AERecordRow, Job, Upload
+from backend.services import ae_store
+from backend.services.comparison import get_result, store_result
+from backend.services.downsample import minmax
+from sim_core import ae
+
+FEATURES = "ae_features"
+AUTO_THRESHOLD_FACTOR = 5.0
+ENVELOPE_POINTS = 4000  # per record kept for the trend and position views
+
+
+def instrument_band(kind: str) -> tuple[float | None, float | None]:
+    """The band-pass to apply: none for Vallen transients (the AMSY front end filtered them
+    already), else the thesis's 50-500 kHz (sec. 7.3.1.1)."""
+    return (None, None) if kind.startswith("vallen") else ae.BAND_HZ
+
+
+def record_threshold(row: AERecordRow, x: np.ndarray, given: float | None) -> float:
+    if given is not None:
+        return given
+    if row.threshold_v is not None and row.threshold_v > 0:
+        return float(row.threshold_v)
+    filtered = ae.bandpass(x, fs=row.sample_rate_hz)
+    windows = ae.rms_windowed(filtered, fs=row.sample_rate_hz, window_s=10e-3)
+    floor = float(np.min(windows)) if windows.size else float(ae.rms(filtered))
+    return AUTO_THRESHOLD_FACTOR * floor
+
+
+def run_features_job(ctx: JobContext) -> None:
+    """Job handler ``ae_features``: every record's features, hits and reduced envelope."""
+    with ctx.db.read() as session:
+        upload = session.get_one(Upload, ctx.upload_id)
+        job = session.get_one(Job, ctx.job_id)
+        given = job.args.get("threshold_v") if job.args else None
+        rows = list(ae_store.record_rows(session, ctx.upload_id))
+        direction = upload.direction
+        feed = upload.feed_m_s
+        band = instrument_band(upload.kind)
+    records: list[dict[str, Any]] = []
+    envelopes: dict[str, np.ndarray] = {}
+    for k, row in enumerate(rows):
+        x = ae_store.samples(row)
+        threshold = record_threshold(row, x, given)
+        f = ae.compute_features(
+            x, row.sample_rate_hz, band_hz=band, threshold=threshold, envelope_step=1
+        )
+        records.append(_record_payload(row, f))
+        if f.envelope is not None:
+            t = np.arange(f.envelope.size) * (f.envelope_step / row.sample_rate_hz)
+            t_env, v_env = minmax(t, np.asarray(f.envelope, dtype=np.float64), ENVELOPE_POINTS)
+            envelopes[f"{k}.t"], envelopes[f"{k}.v"] = t_env, v_env
+            if direction and feed:
+                envelopes[f"{k}.x"] = ae.nut_position(
+                    t_env, x_start_m=0.0, direction=1 if direction == "+" else -1, feed_m_s=feed
+                )
+        ctx.progress((k + 1) / len(rows), f"record {k + 1} of {len(rows)}")
+    payload = {"units": _units(), "records": records}
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **envelopes)  # type: ignore[arg-type]
+    store_result(ctx.db, ctx.upload_id, FEATURES, payload, buf.getvalue())
+
+
+def _record_payload(row: AERecordRow, f: ae.AEFeatures) -> dict[str, Any]:
+    scalars = {k: _num(v) for k, v in f.scalars().items() if k != "band_hz"}
+    edges = f.band_edges_hz
+    hits = f.hits
+    return {
+        "index": row.index,
+        "channel": row.channel,
+        "time": row.timestamp.isoformat() if row.timestamp else None,
+        "time_s": row.time_s,
+        "pretrigger": row.pretrigger,
+        **scalars,
+        "band_hz": [_num(b) for b in f.band_hz],
+        "rms_windows": [_num(v) for v in f.rms_windows],
+        "bands": [
+            {"f_lo_hz": float(lo), "f_hi_hz": float(hi), "energy": float(e)}
+            for lo, hi, e in zip(edges[:-1], edges[1:], f.band_energies, strict=True)
+        ],
+        "hits": [
+            {
+                "arrival_s": float(hits.arrival_s[i]),
+                "amplitude_v": float(hits.amplitude_v[i]),
+                "amplitude_db": float(hits.amplitude_db[i]),
+                "rise_time_s": float(hits.rise_time_s[i]),
+                "duration_s": float(hits.duration_s[i]),
+                "counts": int(hits.counts[i]),
+                "counts_to_peak": int(hits.counts_to_peak[i]),
+                "energy": float(hits.energy[i]),
+                "energy_eu": float(hits.energy[i] / ae.EU_V2S),
+                "signal_strength": float(hits.signal_strength[i]),
+            }
+            for i in range(hits.start.size)
+        ],
+    }
+
+
+def _num(v: Any) -> Any:
+    if isinstance(v, float | np.floating):
+        return float(v) if math.isfinite(v) else None
+    if isinstance(v, np.integer):
+        return int(v)
+    return v
+
+
+def _units() -> dict[str, str]:
+    return {
+        **ae.UNITS,
+        "arrival_s": "s",
+        "amplitude_v": "V",
+        "amplitude_db": "dB_AE",
+        "rise_time_s": "s",
+        "duration_s": "s",
+        "counts": "1",
+        "time_s": "s",
+    }
+
+
+def get_record(session: Session, upload_id: int, index: int) -> AERecordRow:
+    rows = ae_store.record_rows(session, upload_id)
+    if not rows:
+        raise LookupError(f"upload {upload_id} holds no AE records")
+    if not 0 <= index < len(rows):
+        raise LookupError(
+            f"record {index} out of range: upload {upload_id} has records 0..{len(rows) - 1}"
+        )
+    return rows[index]
+
+
+def waveform(row: AERecordRow, max_points: int, kind: str) -> dict[str, Any]:
+    """Raw, band-passed and envelope of one record, each min/max-reduced."""
+    x = ae_store.samples(row)
+    fs = row.sample_rate_hz
+    t = (np.arange(x.size) - row.pretrigger) / fs
+    low, high = instrument_band(kind)
+    filtered = x - x.mean() if low is None and high is None else ae.bandpass(x, fs=fs)
+    env = ae.envelope(filtered)
+    out: dict[str, Any] = {
+        "record": row.index,
+        "fs_hz": fs,
+        "n": int(x.size),
+        "band_hz": list(ae.effective_band(fs)),
+    }
+    for name, y in (("raw", x), ("filtered", filtered), ("envelope", env)):
+        t_d, y_d = minmax(t, y, max_points)
+        out[name] = {"t": t_d.tolist(), "v": y_d.tolist()}
+    return out
+
+
+def spectrum(row: AERecordRow, max_points: int) -> dict[str, Any]:
+    """Amplitude spectrum (nf = largest power of two <= N) and 50 kHz band energies."""
+    x = ae_store.samples(row)
+    fs = row.sample_rate_hz
+    f_hz, amp = ae.amplitude_spectrum(x - x.mean(), fs=fs)
+    f_d, a_d = minmax(f_hz, amp, max_points)
+    edges = ae.band_edges(fs)
+    energies = ae.band_energies(x - x.mean(), fs=fs)
+    return {
+        "record": row.index,
+        "fs_hz": fs,
+        "nf": ae.fft_length(x.size),
+        "f_hz": f_d.tolist(),
+        "amplitude": a_d.tolist(),
+        "bands": [
+            {"f_lo_hz": float(lo), "f_hi_hz": float(hi), "energy": float(e)}
+            for lo, hi, e in zip(edges[:-1], edges[1:], energies, strict=True)
+        ],
+    }
+
+
+def features_payload(session: Session, upload_id: int) -> dict[str, Any] | None:
+    result = get_result(session, upload_id, FEATURES)
+    return None if result is None else result.payload

@@ -1,0 +1,152 @@
+"""The comparison job: drive an axis's model with a trace's setpoint, store the residuals.
+
+Measured signals are taken by kind from the parsed trace (SINUMERIK meas. system 1 is the
+motor encoder, meas. system 2 the direct linear scale on the GEISS linear axes), put on
+the setpoint's time grid, and held against the model by :func:`sim_core.residuals.compare`.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from sqlalchemy import delete, select
+from sqlalchemy.orm import Session
+
+from backend.db import Database
+from backend.ingest.trace import SignalKind, TraceSignal
+from backend.jobs.runner import JobContext
+from backend.models import Axis, Result, Upload
+from backend.services import models, signals
+from backend.services.downsample import minmax
+from sim_core import residuals
+
+COMPARISON = "comparison"
+STORED_POINTS = 20_000  # per signal kept for charts; metrics use every sample
+
+# Trace signal kind -> model signal (sim_core._kernel.SIGNALS), in order of preference.
+MEASURED: Mapping[str, tuple[SignalKind, ...]] = {
+    "x_L": (SignalKind.POSITION_ACTUAL_2,),
+    "x_M": (SignalKind.POSITION_ACTUAL_1,),
+    "e": (SignalKind.FOLLOWING_ERROR, SignalKind.CONTROL_DEVIATION),
+    "v_L": (SignalKind.VELOCITY_ACTUAL,),
+    "w_M": (SignalKind.MOTOR_SPEED,),
+    "i_q": (SignalKind.IQ,),
+    "tau_ref": (SignalKind.TORQUE_SETPOINT,),
+}
+
+
+@dataclass
+class TraceInput:
+    """A trace reduced to what the model needs, on one time grid (the setpoint's)."""
+
+    t: np.ndarray
+    x_ref: np.ndarray
+    measured: dict[str, np.ndarray]
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t[-1] - self.t[0])
+
+
+def trace_input(trace: list[TraceSignal], axis_name: str) -> TraceInput:
+    """Pick the setpoint and the measured signals of ``axis_name`` from a parsed trace."""
+    mine = [s for s in trace if s.axis_name in (axis_name, None)]
+    setpoint = _first(mine, (SignalKind.POSITION_SETPOINT,))
+    if setpoint is None:
+        found = ", ".join(sorted({str(s.kind) for s in trace})) or "none"
+        raise ValueError(
+            f"the trace has no position setpoint for axis {axis_name} (signal kinds: {found}); "
+            "the model needs the recorded set position to be driven"
+        )
+    t = setpoint.time - setpoint.time[0]
+    measured = {}
+    for name, kinds in MEASURED.items():
+        sig = _first(mine, kinds)
+        if sig is not None and sig.value.size >= 2:
+            measured[name] = np.interp(setpoint.time, sig.time, sig.value)
+    if not measured:
+        raise ValueError(f"the trace has no measured signal of axis {axis_name} to compare")
+    return TraceInput(t, setpoint.value.copy(), measured)
+
+
+def _first(sigs: list[TraceSignal], kinds: tuple[SignalKind, ...]) -> TraceSignal | None:
+    for kind in kinds:
+        for s in sigs:
+            if s.kind == kind:
+                return s
+    return None
+
+
+def load_trace_input(session: Session, upload: Upload) -> tuple[Axis, TraceInput]:
+    if upload.axis is None:
+        raise ValueError(f"upload {upload.id} names no axis; upload it with the form field 'axis'")
+    return upload.axis, trace_input(signals.load_signals(session, upload.id), upload.axis.name)
+
+
+def run_compare_job(ctx: JobContext) -> None:
+    """Job handler ``compare``."""
+    with ctx.db.read() as session:
+        upload = session.get_one(Upload, ctx.upload_id)
+        axis, data = load_trace_input(session, upload)
+        model, pset = models.model_for(session, axis)
+        pset_id = pset.id if pset else None
+    ctx.progress(0.05, f"simulating {data.duration_s:.1f} s of {axis.name}")
+    x_start = float(data.measured.get("x_L", data.x_ref)[0])
+    result = residuals.replay(model, data.t, data.x_ref, x_start=x_start)
+    ctx.progress(0.8, "computing residuals")
+    comparison = residuals.compare(data.t, data.measured, result)
+    payload = {
+        "axis": axis.name,
+        "parameter_set_id": pset_id,
+        "duration_s": data.duration_s,
+        **comparison.to_payload(),
+    }
+    blob = _pack(data, result, comparison)
+    store_result(ctx.db, ctx.upload_id, COMPARISON, payload, blob)
+
+
+def _pack(data: TraceInput, result: Any, comparison: Any) -> bytes:
+    """Measured, model and residual series, each min/max-reduced to STORED_POINTS."""
+    arrays: dict[str, np.ndarray] = {}
+    for name, measured in data.measured.items():
+        model = np.interp(data.t, result.t, result.signal(name))
+        for label, series in (
+            ("measured", measured),
+            ("model", model),
+            ("residual", measured - model),
+        ):
+            t, v = minmax(data.t, series, STORED_POINTS)
+            arrays[f"{name}.{label}.t"], arrays[f"{name}.{label}.v"] = t, v
+    t, v = minmax(data.t, data.x_ref, STORED_POINTS)
+    arrays["x_ref.demand.t"], arrays["x_ref.demand.v"] = t, v
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]
+    return buf.getvalue()
+
+
+def unpack(blob: bytes) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]:
+    """``{signal: {"measured"|"model"|"residual"|"demand": (t, v)}}`` from a stored blob."""
+    out: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = {}
+    with np.load(io.BytesIO(blob), allow_pickle=False) as npz:
+        for key in npz.files:
+            name, label, axis = key.rsplit(".", 2)
+            if axis == "t":
+                out.setdefault(name, {})[label] = (npz[key], npz[f"{name}.{label}.v"])
+    return out
+
+
+def store_result(
+    db: Database, upload_id: int, kind: str, payload: dict[str, Any], data: bytes | None
+) -> None:
+    """Replace an upload's result of ``kind`` (a re-run supersedes the earlier one)."""
+    with db.write() as session:
+        session.execute(delete(Result).where(Result.upload_id == upload_id, Result.kind == kind))
+        session.add(Result(upload_id=upload_id, kind=kind, payload=payload, data=data))
+
+
+def get_result(session: Session, upload_id: int, kind: str) -> Result | None:
+    return session.scalar(select(Result).where(Result.upload_id == upload_id, Result.kind == kind))

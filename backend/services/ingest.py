@@ -1,0 +1,170 @@
+"""Parse an upload before it is acknowledged, and say what to store and run with it.
+
+A file is only accepted (201) if it parses in full: a malformed trace gets its 4xx with
+the parser's message and nothing is stored. What parsing produced (the SI signals) is
+written in the same transaction as the upload itself, with the jobs that process it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from sqlalchemy.orm import Session
+
+from backend.ingest.ae_records import AECapture
+from backend.ingest.ae_sandbox import read_ae_sandboxed
+from backend.ingest.csv_trace import parse_csv_trace
+from backend.ingest.errors import IngestError
+from backend.ingest.sinumerik import parse_sinumerik
+from backend.ingest.trace import Trace
+from backend.services.ae_store import store_capture
+from backend.services.signals import store_signals
+
+_AXIS_INDEX = re.compile(rb"\[u1,\s*(\d+)\s*\]")
+
+
+@dataclass(frozen=True)
+class AxisInfo:
+    """What parsing needs to know of the machine: axis names and which are rotary."""
+
+    upload_axis: str | None
+    rotary: frozenset[str]
+    known: frozenset[str]
+
+
+@dataclass
+class Ingested:
+    """The parse result of one upload: its resolved kind, a summary, what to persist in the
+    upload's transaction, and which jobs to queue."""
+
+    kind: str
+    summary: dict[str, Any]
+    persist: Callable[[Session, int], object]
+    jobs: tuple[str, ...] = field(default=())
+    job_args: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+
+def ingest(
+    path: Path, kind: str, head: bytes, fields: Mapping[str, str], axes: AxisInfo
+) -> Ingested:
+    """Parse ``path`` (a spooled upload whose content sniffed as ``kind``) in full.
+
+    Raises :class:`IngestError` (4xx) for content that cannot be accepted.
+    """
+    if kind == "sinumerik_trace":
+        return _trace(kind, _sinumerik(path, head, fields, axes))
+    if kind == "csv" and (fields.get("units") or fields.get("content") == "trace"):
+        trace = parse_csv_trace(
+            path,
+            units=parse_units(fields.get("units", "")),
+            time_column=fields.get("time_column") or None,
+            axis_name=axes.upload_axis,
+        )
+        return _trace("csv_trace", trace)
+    ae_kind = "tiepie_csv" if kind == "csv" else kind
+    capture = read_ae_sandboxed(
+        path, kind=ae_kind, sample_rate_hz=_number(fields, "sample_rate_hz")
+    )
+    ingested = _ae(capture)
+    threshold = _number(fields, "threshold_v")
+    if threshold is not None:
+        ingested.job_args["ae_features"] = {"threshold_v": threshold}
+    return ingested
+
+
+def _trace(kind: str, trace: Trace) -> Ingested:
+    signals = list(trace)
+    summary = {
+        "signals": len(signals),
+        "samples": int(sum(s.value.size for s in signals)),
+        "axes": sorted({s.axis_name for s in signals if s.axis_name}),
+    }
+    return Ingested(
+        kind,
+        summary,
+        lambda session, upload_id: store_signals(session, upload_id, trace),
+        jobs=("compare",),
+    )
+
+
+def _ae(capture: AECapture) -> Ingested:
+    summary = {
+        "records": len(capture.records),
+        "sample_rate_hz": sorted({r.sample_rate_hz for r in capture.records}),
+        "channels": sorted({r.channel for r in capture.records}),
+        "instrument_hits": None
+        if capture.instrument_hits is None
+        else len(capture.instrument_hits),
+    }
+    return Ingested(
+        capture.kind,
+        summary,
+        lambda session, upload_id: store_capture(session, upload_id, capture),
+        jobs=("ae_features",) if capture.records else (),
+    )
+
+
+def _number(fields: Mapping[str, str], name: str) -> float | None:
+    """An optional positive number from the form fields."""
+    raw = fields.get(name, "").strip()
+    if not raw:
+        return None
+    try:
+        value = float(raw)
+    except ValueError:
+        raise IngestError(f"form field {name!r} is not a number: {raw!r}", 422) from None
+    if not (math.isfinite(value) and value > 0):
+        raise IngestError(f"form field {name!r} must be a finite number > 0, got {raw}", 422)
+    return value
+
+
+def _sinumerik(path: Path, head: bytes, fields: Mapping[str, str], axes: AxisInfo) -> Trace:
+    numbers = sorted({int(n) for n in _AXIS_INDEX.findall(head)})
+    names = axis_map(fields.get("axis_map", ""), axes)
+    if not names and axes.upload_axis and len(numbers) == 1:
+        # One axis in the file, one named in the upload: they are the same.
+        names = {numbers[0]: axes.upload_axis}
+    rotary = [n for n, name in names.items() if name in axes.rotary]
+    return parse_sinumerik(path, rotary_axes=rotary, axis_names=names)
+
+
+def axis_map(text: str, axes: AxisInfo) -> dict[int, str]:
+    """``"2=Y1, 3=Y2"`` -> ``{2: "Y1", 3: "Y2"}``: trace axis numbers to machine axes."""
+    result: dict[int, str] = {}
+    for item in filter(None, (part.strip() for part in text.split(","))):
+        number, sep, name = item.partition("=")
+        if not sep or not number.strip().isdigit():
+            raise IngestError(f"axis_map entry {item!r} is not '<number>=<axis>'", 422)
+        if name.strip() not in axes.known:
+            known = ", ".join(sorted(axes.known))
+            raise IngestError(f"axis_map names unknown axis {name.strip()!r} (known: {known})", 422)
+        result[int(number)] = name.strip()
+    return result
+
+
+def parse_units(text: str) -> dict[str, str]:
+    """Column units given with a CSV upload: a JSON object or ``"col=unit, col=unit"``."""
+    text = text.strip()
+    if not text:
+        return {}
+    if text.startswith("{"):
+        try:
+            value = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise IngestError(f"form field 'units' is not valid JSON: {exc}", 422) from exc
+        if not isinstance(value, dict) or not all(isinstance(v, str) for v in value.values()):
+            raise IngestError("form field 'units' must map column names to unit strings", 422)
+        return {str(k): v for k, v in value.items()}
+    pairs = {}
+    for item in filter(None, (part.strip() for part in text.split(","))):
+        column, sep, unit = item.rpartition("=")
+        if not sep:
+            raise IngestError(f"form field 'units': entry {item!r} is not 'column=unit'", 422)
+        pairs[column.strip()] = unit.strip()
+    return pairs
