@@ -17,7 +17,7 @@ from numba import njit
 
 from ._arrays import DIVERGED_STATES, N_SIG, SIGNALS, AxisArrays, SolverArrays
 from .control import current_references, current_step, pi_step
-from .friction import gms_step, stribeck_secant
+from .friction import coulomb_secant, gms_step, stribeck_secant
 from .mechanics import screw_stiffness_at
 from .pmsm import electrical_step, pwm_voltages, torque
 
@@ -280,7 +280,7 @@ def run(
                 w_old = w[a]
                 v_old = v[a]
                 T_b = P.T_f[a] + P.k_Td[a] * abs(F_k[a])  # eq. 3-50
-                c_M = stribeck_secant(w_old, T_b, T_b, 1.0, 1.0, P.B_M[a], P.w_eps[a])
+                c_M = coulomb_secant(w_old, T_b, P.B_M[a], P.w_eps[a])
                 n_g = P.gms_n[a]
                 if n_g > 0:
                     # GMS: element forces from the last step act explicitly, viscous implicitly

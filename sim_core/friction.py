@@ -162,11 +162,20 @@ def stribeck(
 
 
 @njit(cache=True)
+def coulomb_secant(w: float, T_c: float, B: float, w_eps: float) -> float:
+    """Secant of Coulomb + viscous friction ``T_c sat(w / w_eps) + B w`` (motor side)."""
+    aw = abs(w)
+    return (T_c / w_eps if aw < w_eps else T_c / aw) + B
+
+
+@njit(cache=True)
 def stribeck_secant(
     v: float, F_c: float, F_s: float, v_s: float, delta: float, sigma: float, v_eps: float
 ) -> float:
     """Secant ``F(v) / v >= 0`` of :func:`stribeck`, finite at v = 0."""
-    g = F_c + (F_s - F_c) * math.exp(-((abs(v) / v_s) ** delta))
+    u = abs(v) / v_s
+    # delta = 2 (the presets) without the general power function
+    g = F_c + (F_s - F_c) * math.exp(-(u * u if delta == 2.0 else u**delta))
     av = abs(v)
     if av < v_eps:
         return g / v_eps + sigma
