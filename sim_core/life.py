@@ -116,7 +116,11 @@ def cubic_mean_load(F_a: ArrayLike, revolutions: ArrayLike) -> float:
     R = np.asarray(revolutions, dtype=float)
     if F.shape != R.shape or np.any(R < 0) or not R.sum() > 0:
         raise ValueError("need F_a and revolutions of equal shape, revolutions >= 0, sum > 0")
-    return float(np.cbrt(np.sum(F**3 * R) / np.sum(R)))
+    F, R = F[R > 0], R[R > 0]
+    F_max = float(F.max())
+    if F_max == 0:
+        return 0.0
+    return F_max * float(np.cbrt(np.sum((F / F_max) ** 3 * R) / np.sum(R)))  # no under/overflow
 
 
 def mean_speed(n_rpm: ArrayLike, t: ArrayLike) -> float:
@@ -235,7 +239,8 @@ def basic_life(C_a: float, F_m: float, f_w: float = 1.0, a_1: float = 1.0) -> fl
     """
     if not (C_a > 0 and F_m > 0 and f_w > 0 and a_1 > 0):
         raise ValueError(f"need C_a, F_m, f_w, a_1 > 0, got {C_a}, {F_m}, {f_w}, {a_1}")
-    return a_1 * (C_a / (f_w * F_m)) ** 3 * 1e6
+    with np.errstate(over="ignore"):  # a vanishing load gives an infinite life
+        return a_1 * float(np.float64(C_a / (f_w * F_m)) ** 3) * 1e6
 
 
 def life_hours(L: float, n_m_rpm: float) -> float:

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from sim_core.life import (
@@ -108,6 +108,26 @@ def test_life_falls_with_the_cube_of_load(F: float, k: float) -> None:
 def test_f_w_multiplies_the_load(F: float, f_w: float) -> None:
     assert basic_life(C_A, F, f_w) == pytest.approx(basic_life(C_A, f_w * F), rel=1e-12)
     assert basic_life(C_A, F, f_w) == pytest.approx(basic_life(C_A, F) / f_w**3, rel=1e-12)
+
+
+phase = st.builds(
+    DutyPhase, st.floats(-2e4, 2e4), st.floats(-3000.0, 3000.0), st.floats(0.0, 100.0)
+)
+
+
+@given(st.lists(phase, min_size=2, max_size=8), st.integers(1, 7))
+def test_cubic_mean_bounds_and_miner_split_invariance(phases: list[DutyPhase], cut: int) -> None:
+    cut = min(cut, len(phases) - 1)
+    assume(sum(p.t for p in phases[:cut]) > 0 and sum(p.t for p in phases[cut:]) > 0)
+    whole = duty_from_phases(phases)
+    assume(whole.revolutions > 0)
+    R = np.array([abs(p.n_rpm) * p.t / 60.0 for p in phases])
+    F = np.array([abs(p.F_a) for p in phases])
+    mean_F = float(np.sum(F * R) / R.sum())
+    assert mean_F * (1 - 1e-9) <= whole.F_m <= F[R > 0].max() * (1 + 1e-9)  # power means
+    parts = [duty_from_phases(phases[:cut]), duty_from_phases(phases[cut:])]
+    total = accumulate_consumed(parts, 1.3, C_A)[-1]
+    assert total == pytest.approx(consumed_fraction(whole, C_A, 1.3), rel=1e-9, abs=1e-300)
 
 
 def test_reliability_factors_match_their_weibull_models() -> None:
