@@ -5,7 +5,9 @@ position loop ``G_x(s) = Kv / (T_v s^2 + s + Kv)`` (eq. 4-2) and the gain bound
 ``Kv <= 1 / (4 T_v)`` (eq. 4-3). Note on eq. 4-3: the second-order loop of eq. 4-2 is stable
 for every Kv > 0; the bound is where its poles turn complex (damping ratio 1), i.e. the
 largest Kv without overshoot. Beyond it the real axis overshoots, and with the sampling and
-filter delays of the real cascade it eventually goes unstable.
+filter delays of the real cascade it eventually goes unstable (in the simulated cascade with
+a 1 ms position cycle and T_v = 10 ms: stable at 0.8x and 4x the bound, a growing
+oscillation at 60x; see ``tests/sim_core/test_analytic.py``).
 """
 
 from __future__ import annotations
