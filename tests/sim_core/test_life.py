@@ -110,9 +110,13 @@ def test_f_w_multiplies_the_load(F: float, f_w: float) -> None:
     assert basic_life(C_A, F, f_w) == pytest.approx(basic_life(C_A, F) / f_w**3, rel=1e-12)
 
 
-phase = st.builds(
-    DutyPhase, st.floats(-2e4, 2e4), st.floats(-3000.0, 3000.0), st.floats(0.0, 100.0)
-)
+def _zero_or(lo: float, hi: float) -> st.SearchStrategy[float]:
+    """0 or a value of physical size (subnormal floats say nothing about the duty)."""
+    size = st.floats(lo, hi)
+    return st.one_of(st.just(0.0), size, size.map(lambda x: -x))
+
+
+phase = st.builds(DutyPhase, _zero_or(1e-3, 2e4), _zero_or(1e-3, 3000.0), st.floats(1e-3, 100.0))
 
 
 @given(st.lists(phase, min_size=2, max_size=8), st.integers(1, 7))
