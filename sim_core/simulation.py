@@ -251,6 +251,12 @@ def simulate(
             raise ValueError(f"setpoint: {len(profiles)} profiles for {n} axes")
     else:
         profiles = [setpoint] * n
+    for i, prof in enumerate(profiles):
+        if not callable(getattr(prof, "sample", None)):
+            raise ValueError(
+                f"setpoint of axis {names[i]}: {type(prof).__name__} is not a profile "
+                "(use sim_core.profiles: Step, Ramp, Trapezoid, ..., Sampled)"
+            )
     if gantry is not None and not all(g in names for g in gantry_pair):
         raise ValueError(f"gantry: axes {gantry_pair} must both be simulated, got {names}")
 
@@ -290,8 +296,10 @@ def simulate(
     else:
         exc_in = np.asarray(excitation, dtype=float)
         exc_in = exc_in[:, None] if exc_in.ndim == 1 else exc_in
-        if exc_in.shape[1] not in (1, n) or exc_in.shape[0] < 2:
+        if exc_in.ndim != 2 or exc_in.shape[1] not in (1, n) or exc_in.shape[0] < 2:
             raise ValueError(f"excitation: shape {exc_in.shape}, expected (n_w,) or (n_w, {n})")
+        if not np.all(np.isfinite(exc_in)):
+            raise ValueError("excitation: must be finite")
         exc = np.zeros((n_w, n))
         k = min(n_w, exc_in.shape[0])
         exc[:k] = exc_in[:k]

@@ -173,3 +173,22 @@ def test_sampled_setpoint_with_start_position() -> None:
     # the step must fit in the travel
     with pytest.raises(ValueError):
         simulate(GEISS_AXES["Y1"], Step(2.0), 0.1)
+
+
+def test_simulate_refuses_bad_inputs_by_name() -> None:
+    ax = GEISS_AXES["X"]
+    with pytest.raises(ValueError, match="not a profile"):
+        simulate(ax, "step", 0.1)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="duration_s"):
+        simulate(ax, Step(0.001), 0.0)
+    with pytest.raises(ValueError, match="excitation: must be finite"):
+        simulate(ax, Step(0.001), 0.01, excitation=np.array([0.0, np.nan, 0.0]))
+    with pytest.raises(ValueError, match="no profile for axes"):
+        simulate([ax, GEISS_AXES["Z"]], {"X": Step(0.001)}, 0.01)
+    with pytest.raises(ValueError, match="gantry"):
+        simulate(ax, Step(0.001), 0.01, gantry=sim_core.GEISS_GANTRY)
+    with pytest.raises(ValueError, match="more than one LoadTable"):
+        from sim_core import LoadTable
+
+        tab = LoadTable((0.0,), (1.0,), "load")
+        simulate(ax, Step(0.001), 0.01, loads=[tab, tab])
