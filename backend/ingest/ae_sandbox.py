@@ -9,6 +9,7 @@ parent waits at most ``timeout_s`` and kills it. Every way the child can fail be
 
 from __future__ import annotations
 
+import datetime as dt
 import multiprocessing as mp
 import multiprocessing.connection
 import pathlib
@@ -17,6 +18,8 @@ import resource
 import signal
 from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
 
 from backend.ingest.ae_records import _READERS, AECapture, read_ae
 from backend.ingest.errors import IngestError
@@ -38,12 +41,72 @@ class SandboxLimits:
         ~1 GiB of address space before reading anything).
     cpu_s
         CPU-time limit of the child, s (a second guard if the wall clock is not enough).
+    max_samples_bytes
+        Largest samples file :func:`read_ae_spooled` lets the child write, bytes (float32:
+        1 Gi samples; a FLAC-compressed .tradb can expand several times).
     """
 
     max_file_bytes: int = 512 * 2**20
     timeout_s: float = 60.0
     memory_bytes: int = 4 * 2**30
     cpu_s: int = 120
+    max_samples_bytes: int = 4 * 2**30
+
+
+@dataclass(frozen=True)
+class SpooledRecord:
+    """An :class:`~backend.ingest.ae_records.AERecord` whose samples wait in a file:
+    ``n`` float32 values from sample ``offset`` of :attr:`SpooledCapture.samples_path`."""
+
+    offset: int
+    n: int
+    sample_rate_hz: float
+    pretrigger: int
+    channel: str
+    index: int
+    timestamp: dt.datetime | None
+    time_s: float | None
+    threshold_v: float | None
+
+
+@dataclass(frozen=True)
+class SpooledCapture:
+    """What :func:`read_ae_spooled` returns: the capture without its samples in memory."""
+
+    kind: str
+    records: tuple[SpooledRecord, ...]
+    metadata: dict[str, Any]
+    instrument_hits: list[dict[str, Any]] | None
+    samples_path: pathlib.Path
+
+    def samples(self, record: SpooledRecord) -> np.ndarray:
+        """One record's samples, V, float32 (read from the file, nothing else loaded)."""
+        return np.fromfile(self.samples_path, dtype="<f4", count=record.n, offset=4 * record.offset)
+
+
+def _spool_samples(capture: AECapture, out: str) -> tuple[Any, ...]:
+    """Write every record's samples (float32 LE) to ``out``; describe the records."""
+    described = []
+    offset = 0
+    with open(out, "wb") as f:
+        for r in capture.records:
+            a = np.ascontiguousarray(r.samples, dtype="<f4")
+            a.tofile(f)
+            described.append(
+                SpooledRecord(
+                    offset,
+                    int(a.size),
+                    float(r.sample_rate_hz),
+                    int(r.pretrigger),
+                    str(r.channel),
+                    int(r.index),
+                    r.timestamp,
+                    r.time_s,
+                    r.threshold_v,
+                )
+            )
+            offset += int(a.size)
+    return (capture.kind, tuple(described), capture.metadata, capture.instrument_hits)
 
 
 def _child(
@@ -52,13 +115,17 @@ def _child(
     kind: str | None,
     sample_rate_hz: float | None,
     limits: SandboxLimits,
+    samples_out: str | None = None,
 ) -> None:
     resource.setrlimit(resource.RLIMIT_AS, (limits.memory_bytes, limits.memory_bytes))
     resource.setrlimit(resource.RLIMIT_CPU, (limits.cpu_s, limits.cpu_s))
-    resource.setrlimit(resource.RLIMIT_FSIZE, (0, 0))  # the parser has nothing to write
+    # The parser itself has nothing to write; the samples file, when asked for, is bounded.
+    fsize = 0 if samples_out is None else limits.max_samples_bytes
+    resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
     result: tuple[str, Any]
     try:
-        result = ("ok", read_ae(pathlib.Path(path), kind=kind, sample_rate_hz=sample_rate_hz))
+        capture = read_ae(pathlib.Path(path), kind=kind, sample_rate_hz=sample_rate_hz)
+        result = ("ok", capture if samples_out is None else _spool_samples(capture, samples_out))
     except IngestError as e:
         result = ("error", (e.message, e.status_code))
     except MemoryError:
@@ -105,7 +172,34 @@ def read_ae_sandboxed(
         The reader's own error, or 413 (file or memory too large), or 422 (time limit, the
         child crashed or was killed).
     """
-    limits = limits or SandboxLimits()
+    capture: AECapture = _run(path, kind, sample_rate_hz, limits or SandboxLimits(), None)
+    return capture
+
+
+def read_ae_spooled(
+    path: pathlib.Path,
+    samples_path: pathlib.Path,
+    *,
+    kind: str | None = None,
+    sample_rate_hz: float | None = None,
+    limits: SandboxLimits | None = None,
+) -> SpooledCapture:
+    """As :func:`read_ae_sandboxed`, but the child writes the samples to ``samples_path``
+    (float32, record after record) and only their description crosses to this process:
+    the caller's memory does not grow with the capture. The caller removes the file."""
+    kind_, records, metadata, hits = _run(
+        path, kind, sample_rate_hz, limits or SandboxLimits(), str(samples_path)
+    )
+    return SpooledCapture(kind_, records, metadata, hits, samples_path)
+
+
+def _run(
+    path: pathlib.Path,
+    kind: str | None,
+    sample_rate_hz: float | None,
+    limits: SandboxLimits,
+    samples_out: str | None,
+) -> Any:
     try:
         size = path.stat().st_size
     except OSError as e:
@@ -119,7 +213,9 @@ def read_ae_sandboxed(
     ctx = _context()
     parent, child = ctx.Pipe(duplex=False)
     proc = ctx.Process(  # type: ignore[attr-defined]
-        target=_child, args=(child, str(path), kind, sample_rate_hz, limits), daemon=True
+        target=_child,
+        args=(child, str(path), kind, sample_rate_hz, limits, samples_out),
+        daemon=True,
     )
     proc.start()
     child.close()
@@ -137,8 +233,7 @@ def read_ae_sandboxed(
         proc.join(5.0)
         parent.close()
     if status == "ok":
-        capture: AECapture = payload
-        return capture
+        return payload
     message, code = payload
     raise IngestError(message, code)
 

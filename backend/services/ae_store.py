@@ -6,31 +6,32 @@ from collections.abc import Sequence
 from datetime import UTC, datetime
 
 import numpy as np
-from sqlalchemy import select
+from sqlalchemy import insert, select
 from sqlalchemy.orm import Session
 
-from backend.ingest.ae_records import AECapture
+from backend.ingest.ae_sandbox import SpooledCapture
 from backend.models import AERecordRow, Result
 
 _F32 = np.dtype("<f4")
 CAPTURE = "ae_capture"
 
 
-def store_capture(session: Session, upload_id: int, capture: AECapture) -> None:
-    """Insert an upload's records and the file's metadata (and instrument hit table)."""
+def store_capture(session: Session, upload_id: int, capture: SpooledCapture) -> None:
+    """Insert an upload's records, one at a time from the sandbox's samples file (memory
+    holds one record), and the file's metadata (and instrument hit table)."""
     for i, rec in enumerate(capture.records):
-        session.add(
-            AERecordRow(
+        session.execute(
+            insert(AERecordRow).values(
                 upload_id=upload_id,
                 index=i,
-                channel=str(rec.channel),
-                sample_rate_hz=float(rec.sample_rate_hz),
-                pretrigger=int(rec.pretrigger),
+                channel=rec.channel,
+                sample_rate_hz=rec.sample_rate_hz,
+                pretrigger=rec.pretrigger,
                 timestamp=_aware(rec.timestamp),
                 time_s=rec.time_s,
                 threshold_v=rec.threshold_v,
-                n=int(rec.samples.size),
-                samples=np.asarray(rec.samples, dtype=_F32).tobytes(),
+                n=rec.n,
+                samples=capture.samples(rec).tobytes(),
             )
         )
     session.add(

@@ -17,8 +17,7 @@ from typing import Any
 
 from sqlalchemy.orm import Session
 
-from backend.ingest.ae_records import AECapture
-from backend.ingest.ae_sandbox import read_ae_sandboxed
+from backend.ingest.ae_sandbox import SpooledCapture, read_ae_spooled
 from backend.ingest.csv_trace import parse_csv_trace
 from backend.ingest.errors import IngestError
 from backend.ingest.sinumerik import parse_sinumerik
@@ -68,14 +67,19 @@ def ingest(
         )
         return _trace("csv_trace", trace)
     ae_kind = "tiepie_csv" if kind == "csv" else kind
-    capture = read_ae_sandboxed(
-        path, kind=ae_kind, sample_rate_hz=_number(fields, "sample_rate_hz")
+    capture = read_ae_spooled(
+        path, samples_path(path), kind=ae_kind, sample_rate_hz=_number(fields, "sample_rate_hz")
     )
     ingested = _ae(capture)
     threshold = _number(fields, "threshold_v")
     if threshold is not None:
         ingested.job_args["ae_features"] = {"threshold_v": threshold}
     return ingested
+
+
+def samples_path(spooled: Path) -> Path:
+    """Where the AE sandbox puts a spooled upload's samples: beside it, swept like it."""
+    return spooled.with_name(spooled.name.removesuffix(".part") + ".samples.part")
 
 
 def _trace(kind: str, trace: Trace) -> Ingested:
@@ -93,7 +97,7 @@ def _trace(kind: str, trace: Trace) -> Ingested:
     )
 
 
-def _ae(capture: AECapture) -> Ingested:
+def _ae(capture: SpooledCapture) -> Ingested:
     summary = {
         "records": len(capture.records),
         "sample_rate_hz": sorted({r.sample_rate_hz for r in capture.records}),

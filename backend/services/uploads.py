@@ -22,7 +22,7 @@ from sqlalchemy.orm import Session
 from backend.db import Database
 from backend.ingest.sniff import HEAD_BYTES, KINDS, sniff_kind
 from backend.models import Axis, Job, Machine, Upload, UploadChunk
-from backend.services.ingest import AxisInfo, ingest
+from backend.services.ingest import AxisInfo, ingest, samples_path
 from backend.storage.spool import SPOOL_SUFFIX, SpooledFile
 
 MM_PER_MIN = 1e-3 / 60.0  # 1 mm/min in m/s
@@ -156,6 +156,7 @@ def store(
             return upload.id, True
     finally:
         spooled.path.unlink(missing_ok=True)
+        samples_path(spooled.path).unlink(missing_ok=True)
 
 
 def store_bytes(

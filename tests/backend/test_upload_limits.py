@@ -27,17 +27,19 @@ def small_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
     srv.stop()
 
 
-def npy_file(path: Path, n_float32: int) -> Path:
-    """A valid .npy header followed by ``n_float32`` random float32 values, written in pieces."""
-    header = np.lib.format
+def npy_file(path: Path, n_float32: int, channels: int = 1) -> Path:
+    """A valid .npy of ``n_float32`` random float32 values as ``(samples, channels)``
+    (1-D when ``channels == 1``), written in pieces."""
+    shape = (n_float32,) if channels == 1 else (n_float32 // channels, channels)
     with path.open("wb") as f:
-        header.write_array_header_1_0(
-            f, {"descr": "<f4", "fortran_order": False, "shape": (n_float32,)}
+        np.lib.format.write_array_header_1_0(
+            f, {"descr": "<f4", "fortran_order": False, "shape": shape}
         )
         rng = np.random.default_rng(0)
         step = 1 << 20
-        for start in range(0, n_float32, step):
-            f.write(rng.normal(0, 0.01, min(step, n_float32 - start)).astype("<f4").tobytes())
+        total = int(np.prod(shape))
+        for start in range(0, total, step):
+            f.write(rng.normal(0, 0.01, min(step, total - start)).astype("<f4").tobytes())
     return path
 
 
@@ -91,14 +93,11 @@ def _kib(status: str, key: str) -> int:
     raise KeyError(key)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="parsed AE records still pass through the server process whole (pickled from the "
-    "sandbox); being changed to stream them via a spool file",
-)
 def test_large_upload_keeps_server_memory_flat(server: Server, tmp_path: Path) -> None:
+    """A 96 MiB AE capture of 768 records: the body is spooled, the records go from the
+    parser's child process to the database one at a time through a samples file."""
     size_mib = 96
-    big = npy_file(tmp_path / "big.npy", size_mib * 1024 * 1024 // 4)
+    big = npy_file(tmp_path / "big.npy", size_mib * 1024 * 1024 // 4, channels=768)
     status = Path(f"/proc/{server.process.pid}/status")
     rss_before = _kib(status.read_text(), "VmRSS")
     with httpx.Client(base_url=server.url, timeout=120) as c, big.open("rb") as f:
@@ -110,7 +109,7 @@ def test_large_upload_keeps_server_memory_flat(server: Server, tmp_path: Path) -
     assert response.status_code == 201, response.text
     peak = _kib(status.read_text(), "VmHWM")
     growth_mib = (peak - rss_before) / 1024
-    # Holding the body in memory even once would add ~96 MiB.
+    # Holding the body or the parsed samples in memory even once would add ~96 MiB.
     print(f"server peak memory growth {growth_mib:.0f} MiB for a {size_mib} MiB upload")
     assert growth_mib < 40, (
         f"server peak memory grew {growth_mib:.0f} MiB for a {size_mib} MiB upload"
