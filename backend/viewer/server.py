@@ -107,7 +107,9 @@ class Viewer:
         if self.requested_port and self._port != self.requested_port:
             log.warning("viser port %d was busy; viser took %d", self.requested_port, self._port)
         server.gui.configure_theme(
-            show_share_button=False, control_layout="collapsible", brand_color=(11, 107, 203)
+            show_share_button=False,
+            control_width="small",
+            brand_color=(11, 107, 203),
         )
         with server.atomic():
             self._handles = sc.build(server.scene)

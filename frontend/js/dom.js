@@ -66,6 +66,8 @@ export function section(title, id, ...children) {
 
 /** A labelled form control: label wraps text + control, so getByLabel finds it. */
 export function field(labelText, control, hint) {
+  // The wrapping label's text would include a select's current option; name it exactly.
+  if (!control.hasAttribute("aria-label")) control.setAttribute("aria-label", labelText);
   return el("label", { class: "field" }, el("span", {}, labelText), control, hint ? el("small", { class: "muted" }, hint) : null);
 }
 

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 from urllib.parse import urlparse
 
 import pytest
@@ -64,3 +66,52 @@ def page_and_outside_requests() -> Iterator[tuple[object, list[str]]]:
             context.close()
     finally:
         shutil.rmtree(profile, ignore_errors=True)
+
+
+# Endpoints the lead is still building (issue 6): until they land they answer 404, the page
+# shows "not available yet", and Chromium logs the 404 as a console error. Only these may.
+PENDING_ENDPOINTS = re.compile(
+    r"/api/v1/(machines/[^/]+/axes/[^/]+/(health|trends)|alarms|uploads/\d+/compare)\b"
+)
+
+
+class PageWatch:
+    """Page errors and console errors of one page, with the pending-endpoint 404s set aside."""
+
+    def __init__(self, page: Any) -> None:
+        self.errors: list[str] = []
+        self.console: list[str] = []
+        self.pending_404: list[str] = []
+        self.expected: list[re.Pattern[str]] = []
+        page.on("pageerror", lambda exc: self.errors.append(str(exc)))
+        page.on("console", self._console)
+
+    def _console(self, msg: Any) -> None:
+        if msg.type != "error":
+            return
+        url = (msg.location or {}).get("url", "")
+        if "404" in msg.text and PENDING_ENDPOINTS.search(url):
+            self.pending_404.append(url)
+        elif any(p.search(url) for p in self.expected):
+            pass
+        else:
+            self.console.append(f"{msg.text} ({url})")
+
+    def expect_errors_from(self, url_pattern: str) -> None:
+        """A test that provokes an HTTP error on purpose (a rejected upload) declares it."""
+        self.expected.append(re.compile(url_pattern))
+
+    def assert_clean(self) -> None:
+        assert self.errors == [], f"page errors: {self.errors}"
+        assert self.console == [], f"console errors: {self.console}"
+
+
+@pytest.fixture()
+def page(page_and_outside_requests: tuple[Any, list[str]]) -> Iterator[Any]:
+    """A page whose test fails on page errors, console errors and requests to other hosts."""
+    pg, outside = page_and_outside_requests
+    watch = PageWatch(pg)
+    pg.watch = watch
+    yield pg
+    watch.assert_clean()
+    assert outside == [], f"the page tried to reach other hosts: {outside}"
