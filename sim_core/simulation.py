@@ -245,7 +245,7 @@ def simulate(
         if missing:
             raise ValueError(f"setpoint: no profile for axes {missing}")
         profiles = [setpoint[nm] for nm in names]
-    elif isinstance(setpoint, Sequence):
+    elif isinstance(setpoint, Sequence) and not isinstance(setpoint, str):
         profiles = list(setpoint)
         if len(profiles) != n:
             raise ValueError(f"setpoint: {len(profiles)} profiles for {n} axes")
