@@ -52,6 +52,9 @@ VIF_MAX = 20.0
 """... and its effect is not nearly a combination of the others': variance inflation factor
 ``(C^-1)_ii`` of the normalised Jacobian columns at most this (R^2 <= 0.95)."""
 
+PASSES = 3
+"""At most this many least-squares fits, each re-weighting the signals by the misfit left."""
+
 DIFF_STEP = 0.01
 """Relative finite-difference step of the Jacobian: large enough to step over the encoder
 quantisation inside the loop, which makes the residual piecewise constant at tiny steps."""
@@ -133,9 +136,13 @@ class CalibrationResult:
     ``values`` fitted, ``initial`` the start, ``stderr`` standard errors, ``ci95`` 95 %
     intervals ``(lo, hi)``; ``cost = 0.5 sum(r^2)`` of the noise-weighted residuals at the
     solution; ``residual_rms`` (and ``residual_rms_initial``) per signal in its SI unit;
-    ``noise`` the level each signal was weighted by; ``selection`` why each candidate was or
-    was not fitted (empty when ``params`` were given); ``overrides`` what to pass to
-    ``with_overrides`` for the calibrated model (``axis``), with a tied ``F_s``.
+    ``noise`` each signal's noise level and ``weights`` the level it was finally weighted
+    by (its noise, or the misfit the model could not remove if larger); ``selection`` why
+    each candidate was or was not fitted (empty when ``params`` were given); ``overrides``
+    what to pass to ``with_overrides`` for the calibrated model (``axis``), with a tied
+    ``F_s`` and the ``detected`` speed-feedforward setting if it was changed; ``at_bound``
+    the parameters the fit pushed to a bound (``[1/10, 10]`` x start): a sign that the
+    model cannot explain the trace, or that the start was far off.
     """
 
     axis: Axis = field(repr=False)
@@ -149,6 +156,9 @@ class CalibrationResult:
     residual_rms: dict[str, float]
     residual_rms_initial: dict[str, float]
     noise: dict[str, float]
+    weights: dict[str, float]
+    detected: dict[str, float]
+    at_bound: tuple[str, ...]
     signals: tuple[str, ...]
     n_samples: int
     n_evaluations: int
@@ -176,6 +186,9 @@ class CalibrationResult:
                     "residual_rms": self.residual_rms,
                     "residual_rms_initial": self.residual_rms_initial,
                     "noise": self.noise,
+                    "weights": self.weights,
+                    "detected": self.detected,
+                    "at_bound": list(self.at_bound),
                     "signals": list(self.signals),
                     "n_samples": self.n_samples,
                     "n_evaluations": self.n_evaluations,
@@ -378,6 +391,32 @@ def _select(
     return [cands[i] for i in sorted(chosen)], info
 
 
+def _detect_feedforward(
+    axis: Axis,
+    t: np.ndarray,
+    x_ref: np.ndarray,
+    meas: Mapping[str, np.ndarray],
+    noise: Mapping[str, float],
+    x0: float,
+) -> tuple[Axis, dict[str, float]]:
+    """``axis`` with the speed feedforward setting that replays ``meas`` better."""
+
+    def score(ax: Axis) -> float:
+        res = replay(ax, t, x_ref, x_start=x0)
+        return sum(
+            v.size * math.log(max(float(np.sqrt(np.mean((v - res.signal(s)) ** 2))), noise[s]))
+            for s, v in meas.items()
+        )
+
+    now = float(axis.config.position.speed_feedforward)
+    other = with_overrides(axis, {"speed_feedforward": 1.0 - now})
+    try:
+        better = score(other) < score(axis)
+    except SimulationError:
+        better = False
+    return (other, {"speed_feedforward": 1.0 - now}) if better else (axis, {})
+
+
 class _Meter:
     """Progress of one calibration: the identifiability step fills the first 10 %, the fit
     approaches 95 % (``1 - exp(-k / (8 (n + 1)))``: a fit takes about 5-15 Jacobians)."""
@@ -415,6 +454,7 @@ def calibrate(
     progress: Progress | None = None,
     noise: Mapping[str, float] | None = None,
     max_nfev: int = 40,
+    detect_feedforward: bool = True,
 ) -> CalibrationResult:
     """Fit parameters of ``axis`` so that the model replays ``measured`` best.
 
@@ -440,7 +480,13 @@ def calibrate(
     noise : mapping, optional
         Noise standard deviation per signal (SI); default :func:`noise_level` of each.
     max_nfev : int
-        At most this many least-squares steps (each costs ``1 + len(params)`` simulations).
+        At most this many least-squares steps per pass (each costs ``1 + len(params)``
+        simulations); at most ``PASSES`` passes.
+    detect_feedforward : bool
+        Replay the trace with the speed feedforward of ``axis`` on and off and keep the
+        setting that explains it better (``sum_k n_k log(max(rms_k, noise_k))`` over the
+        signals): it changes the following error by the whole ``v / kv`` lag, which no
+        fitted parameter can make up. The choice is in ``overrides`` and ``detected``.
 
     Raises
     ------
@@ -465,6 +511,9 @@ def calibrate(
         elif "e" in measured:
             x_start = float(x_ref[0] - np.asarray(measured["e"])[0])
     x0 = float(x_ref[0]) if x_start is None else float(x_start)
+    detected: dict[str, float] = {}
+    if detect_feedforward and not (params and "speed_feedforward" in params):
+        axis, detected = _detect_feedforward(axis, t, x_ref, meas, sigma, x0)
     allv = parameter_values(axis)
     cands = list(params) if params is not None else list(CANDIDATES[axis.kind])
     unknown = [p for p in cands if p not in allv]
@@ -493,17 +542,33 @@ def calibrate(
     meter.fit(len(cands))
     names = tuple(cands)
     scale = np.array([initial[p] for p in names])  # u = p / scale, 1 at the start
-    u0 = np.ones(len(names))
     lo, hi = _bounds(names, initial)
+    splits = np.cumsum([v.size for v in meas.values()])[:-1]
 
     def f(u: np.ndarray) -> np.ndarray:
         return prob.residuals(names, scale, u)
 
-    r_init = f(u0)
-    fit = optimize.least_squares(
-        f, u0, bounds=(lo, hi), method="trf", diff_step=DIFF_STEP, x_scale=1.0, max_nfev=max_nfev
-    )
-    splits = np.cumsum([v.size for v in meas.values()])[:-1]
+    def rms(r: np.ndarray) -> dict[str, float]:
+        parts = zip(meas, np.split(r, splits), strict=True)
+        return {s: float(np.sqrt(np.mean((p * prob.noise[s]) ** 2))) for s, p in parts}
+
+    u = np.ones(len(names))
+    rms_init = rms(f(u))
+    # weight by the noise, or by the misfit the model cannot remove where that is larger
+    # (re-weighted from fit to fit): a signal the model cannot explain down to its noise
+    # must not buy a little less error there with a lot more everywhere else
+    weights = {s: max(sigma[s], rms_init[s]) for s in meas}
+    for _ in range(PASSES):
+        prob.noise, prob.penalty = weights, None
+        fit = optimize.least_squares(
+            f, u, bounds=(lo, hi), method="trf", diff_step=DIFF_STEP, x_scale=1.0, max_nfev=max_nfev
+        )
+        u = fit.x
+        achieved = rms(fit.fun)
+        new = {s: max(sigma[s], achieved[s]) for s in meas}
+        if all(abs(math.log(new[s] / weights[s])) < math.log(1.25) for s in meas):
+            break
+        weights = new
     G = _values_jacobian(names, scale, fit.x)
     cov = G @ _covariance(np.asarray(fit.jac), fit.fun, splits, len(names)) @ G.T
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
@@ -513,12 +578,8 @@ def calibrate(
     q = float(stats.t.ppf(0.975, max(fit.fun.size - len(names), 1)))
     values = _values(names, scale, fit.x)
 
-    def rms(r: np.ndarray) -> dict[str, float]:
-        parts = zip(meas, np.split(r, splits), strict=True)
-        return {s: float(np.sqrt(np.mean((p * sigma[s]) ** 2))) for s, p in parts}
-
     meter.done(fit.nfev, float(fit.cost))
-    over = _overrides(initial, values)
+    over = {**detected, **_overrides(initial, values)}
     return CalibrationResult(
         axis=with_overrides(axis, over),
         overrides=over,
@@ -529,9 +590,12 @@ def calibrate(
         ci95={p: (values[p] - q * se[p], values[p] + q * se[p]) for p in names},
         correlation=corr,
         cost=float(fit.cost),
-        residual_rms=rms(fit.fun),
-        residual_rms_initial=rms(r_init),
+        residual_rms=achieved,
+        residual_rms_initial=rms_init,
         noise=sigma,
+        weights=dict(prob.noise),
+        detected=detected,
+        at_bound=tuple(p for p, x, a, b in zip(names, fit.x, lo, hi, strict=True) if not a < x < b),
         signals=tuple(sig),
         n_samples=int(t.size),
         n_evaluations=prob.n_eval,

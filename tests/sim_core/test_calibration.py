@@ -89,6 +89,8 @@ def test_healthy_trace_recovers_friction_and_inertia(healthy) -> None:
     assert fit.residual_rms_initial["e"] > 50.0 * fit.residual_rms["e"]
     assert fit.residual_rms_initial["i_q"] > 1.3 * NOISE_IQ
     assert fit.signals == ("e", "w_M", "i_q")  # x_L is the same measurement as e
+    assert fit.detected == {} and fit.at_bound == ()
+    assert fit.weights["i_q"] == pytest.approx(NOISE_IQ, rel=0.1)  # fitted down to noise
 
 
 def test_confidence_intervals_and_payload(healthy) -> None:
@@ -140,6 +142,17 @@ def test_raised_friction_shows_and_is_refitted(healthy) -> None:
     assert ratio["J_M"] == pytest.approx(1.0, abs=0.02)
     assert refit.residual_rms["i_q"] < 1.1 * NOISE_IQ
     assert refit.residual_rms["e"] < 2.0 * Q_L
+
+
+def test_speed_feedforward_as_set_is_detected() -> None:
+    # the machine runs with speed feedforward (usual on an 840D); the start model without
+    t, x, measured = _trace(with_overrides(X, {**TRUTH, "speed_feedforward": 1}), seed=3)
+    fit = calibrate(X, t, x, measured, params=("F_c", "J_M", "kv"))
+    assert fit.detected == {"speed_feedforward": 1.0}
+    assert fit.overrides["speed_feedforward"] == 1.0
+    assert fit.axis.config.position.speed_feedforward
+    assert fit.values["F_c"] == pytest.approx(TRUTH["F_c"], rel=0.03)
+    assert fit.residual_rms["i_q"] < 1.3 * NOISE_IQ
 
 
 # ---- pieces -------------------------------------------------------------------------------
