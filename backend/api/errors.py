@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from fastapi import FastAPI, Request
+from fastapi.encoders import jsonable_encoder
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException
@@ -40,6 +41,10 @@ def install(app: FastAPI) -> None:
         field = loc[-1] if loc else None
         where = f"{field}: " if field else ""
         return JSONResponse(
-            {"detail": f"{where}{first.get('msg')}", "field": field, "errors": exc.errors()},
+            {
+                "detail": f"{where}{first.get('msg')}",
+                "field": field,
+                "errors": jsonable_encoder(exc.errors(), custom_encoder={Exception: str}),
+            },
             status_code=422,
         )
