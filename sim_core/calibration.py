@@ -23,6 +23,14 @@ from typing import Any
 import numpy as np
 from scipy import optimize, stats
 
+from .identifiability import (
+    DIFF_STEP,
+    RESOLUTION,
+    covariance,
+    forward_jacobian,
+    noise_level,
+    select_identifiable,
+)
 from .machines import Axis
 from .residuals import json_safe, replay
 from .results import SimulationError
@@ -44,20 +52,8 @@ friction, inertia (``J_M``, load ``m_L`` | ``J_L``), the weakest stiffness (``k_
 FIT_SIGNALS = ("x_L", "x_M", "e", "v_L", "w_M", "i_q", "tau_M", "tau_ref")
 """Measured signals a calibration fits (any subset present)."""
 
-REL_SE_MAX = 0.02
-"""A candidate is identifiable if the trace, at its noise level, fixes it to this relative
-standard error (a priori, jointly with the parameters already chosen)."""
-
-VIF_MAX = 20.0
-"""... and its effect is not nearly a combination of the others': variance inflation factor
-``(C^-1)_ii`` of the normalised Jacobian columns at most this (R^2 <= 0.95)."""
-
 PASSES = 3
 """At most this many least-squares fits, each re-weighting the signals by the misfit left."""
-
-DIFF_STEP = 0.01
-"""Relative finite-difference step of the Jacobian: large enough to step over the encoder
-quantisation inside the loop, which makes the residual piecewise constant at tiny steps."""
 
 _NON_NEGATIVE = ("F_c", "F_s", "sigma", "T_f", "B_M", "k_Td", "F_gw0", "mu_gw", "c_gw")
 _BOUND = 10.0  # parameters may move within [1/10, 10] x their initial value (friction: [0, 10])
@@ -73,44 +69,6 @@ def model_fingerprint() -> str:
     for name in ("_kernel.py", "simulation.py", "machines.py", "mechanics.py", "friction.py"):
         h.update((here / name).read_bytes())
     return h.hexdigest()[:16]
-
-
-RESOLUTION = {
-    "x_L": (1e-9, 1e-8),
-    "x_M": (1e-9, 1e-8),
-    "e": (1e-9, 1e-8),
-    "v_L": (1e-6, 1e-5),
-    "w_M": (1e-3, 1e-3),
-    "i_q": (1e-3, 1e-3),
-    "tau_M": (1e-3, 1e-3),
-    "tau_ref": (1e-3, 1e-3),
-}
-"""Smallest noise level a signal is weighted by, (linear, rotary) axis, SI: the resolution a
-SINUMERIK trace records it with (1 nm / 1e-8 rad, 1 um/s, 1e-3 rad/s, 1 mA, 1 mN m)."""
-
-
-def noise_level(x: np.ndarray, floor: float = 0.0) -> float:
-    """Robust white-noise standard deviation of a sampled signal (its unit).
-
-    ``sigma = 1.4826 MAD(d4 x) / sqrt(70)`` with ``d4 x`` the fourth difference: for white
-    noise ``var(d4 x) = C(8, 4) sigma^2 = 70 sigma^2``, while a smooth signal's (a settling
-    tail ``exp(-kv t)``, a ramp, a parabola) is tiny; the median ignores the minority of
-    samples near kinks and steps. At least ``floor`` and ``1e-9 max|x|``, so a noiseless or
-    quantised signal keeps a finite weight.
-
-    Examples
-    --------
-    >>> rng = np.random.default_rng(0)
-    >>> t = np.linspace(0.0, 1.0, 20001)
-    >>> round(noise_level(np.sin(2 * np.pi * t) + rng.normal(0.0, 0.01, t.size)), 3)
-    0.01
-    """
-    x = np.asarray(x, dtype=float)
-    if x.size < 5 or not np.all(np.isfinite(x)):
-        raise ValueError("noise_level: at least 5 samples, all finite, are required")
-    d = np.diff(x, 4)
-    mad = float(np.median(np.abs(d - np.median(d))))
-    return max(1.4826 * mad / math.sqrt(70.0), floor, 1e-9 * float(np.max(np.abs(x))), 1e-300)
 
 
 def parameter_values(axis: Axis) -> dict[str, float]:
@@ -305,90 +263,17 @@ def _bounds(names: Sequence[str], initial: Mapping[str, float]) -> tuple[np.ndar
     return lo, hi
 
 
-def _jacobian(f: Callable[[np.ndarray], np.ndarray], u: np.ndarray, r0: np.ndarray) -> np.ndarray:
-    J = np.empty((r0.size, u.size))
-    for i in range(u.size):
-        h = DIFF_STEP * max(1.0, abs(u[i]))
-        du = u.copy()
-        du[i] += h
-        J[:, i] = (f(du) - r0) / h
-    return J
-
-
-def _ar1_factor(r: np.ndarray) -> float:
-    """Long-run variance factor ``(1 + rho) / (1 - rho)`` of the lag-1 autocorrelation
-    ``rho`` (clipped to [0, 0.99]) of a residual block."""
-    s2 = float(np.mean(r * r))
-    if r.size <= 2 or s2 == 0.0:
-        return 1.0
-    rho = float(np.clip(np.mean(r[1:] * r[:-1]) / s2, 0.0, 0.99))
-    return (1.0 + rho) / (1.0 - rho)
-
-
-def _covariance(J: np.ndarray, r: np.ndarray, splits: np.ndarray, n: int) -> np.ndarray:
-    """Covariance of the scaled parameters: ``s^2 (J^T J)^-1``, made robust per signal.
-
-    Each signal block ``k`` gets its own residual variance ``s_k^2 = mean(r_k^2)`` (a
-    misjudged noise level then does not skew the intervals) times the long-run factor
-    ``f_k`` of :func:`_ar1_factor` (residuals of a simulated loop are not white: in-loop
-    quantisation and slow model error correlate them):
-    ``cov = m / (m - n) A^-1 (sum_k s_k^2 f_k J_k^T J_k) A^-1`` with ``A = J^T J``.
-    For white residuals of one variance this is ``s^2 (J^T J)^-1``.
-    """
-    A_inv = np.linalg.pinv(J.T @ J)
-    B = np.zeros_like(A_inv)
-    for Jk, rk in zip(np.split(J, splits), np.split(r, splits), strict=True):
-        B += float(np.mean(rk * rk)) * _ar1_factor(rk) * (Jk.T @ Jk)
-    m = r.size
-    return m / max(m - n, 1) * (A_inv @ B @ A_inv)
-
-
-def _rel_se_vif(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A priori relative standard errors (s = 1) and variance inflation factors."""
-    cov = np.linalg.pinv(J.T @ J)
-    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    norm = np.linalg.norm(J, axis=0)
-    if np.any(norm == 0.0):
-        return np.where(norm == 0.0, np.inf, se), np.where(norm == 0.0, np.inf, 1.0)
-    Jn = J / norm
-    vif = np.diag(np.linalg.pinv(Jn.T @ Jn))
-    return se, vif
-
-
 def _select(
     prob: _Problem, cands: Sequence[str], initial: Mapping[str, float]
 ) -> tuple[list[str], dict[str, dict[str, Any]]]:
-    """Greedy forward selection, most sensitive first, of identifiable candidates."""
+    """The identifiable candidates, from the Jacobian at the start (one run per candidate)."""
     scale = np.array([initial[c] for c in cands])
     u0 = np.ones(len(cands))
 
     def f(u: np.ndarray) -> np.ndarray:
         return prob.residuals(cands, scale, u)
 
-    J = _jacobian(f, u0, f(u0))
-    norms = np.linalg.norm(J, axis=0)
-    chosen: list[int] = []
-    info: dict[str, dict[str, Any]] = {}
-    for i in np.argsort(-norms):
-        trial = [*chosen, int(i)]
-        se, vif = _rel_se_vif(J[:, trial])
-        ok = bool(np.all(se <= REL_SE_MAX) and np.all(vif <= VIF_MAX))
-        if ok:
-            chosen = trial
-            why = "fitted"
-        elif vif[-1] > VIF_MAX:
-            why = "confounded"  # its effect is (nearly) a mix of the fitted ones'
-        elif se[-1] > REL_SE_MAX:
-            why = "insensitive"  # the trace does not pin it down
-        else:
-            why = "spoils a fitted parameter"  # would blur one already chosen
-        info[cands[i]] = {
-            "rel_se_apriori": float(se[-1]),
-            "vif": float(vif[-1]),
-            "sensitivity": float(norms[i]),
-            "decision": why,
-        }
-    return [cands[i] for i in sorted(chosen)], info
+    return select_identifiable(forward_jacobian(f, u0, f(u0)), cands)
 
 
 def _detect_feedforward(
@@ -570,7 +455,7 @@ def calibrate(
             break
         weights = new
     G = _values_jacobian(names, scale, fit.x)
-    cov = G @ _covariance(np.asarray(fit.jac), fit.fun, splits, len(names)) @ G.T
+    cov = G @ covariance(np.asarray(fit.jac), fit.fun, splits, len(names)) @ G.T
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
     with np.errstate(divide="ignore", invalid="ignore"):
         corr = np.where(np.outer(sd, sd) > 0.0, cov / np.outer(sd, sd), 0.0)

@@ -16,11 +16,10 @@ from sim_core.calibration import (
     CalibrationResult,
     _fit_signals,
     _overrides,
-    _rel_se_vif,
     calibrate,
-    noise_level,
     parameter_values,
 )
+from sim_core.identifiability import noise_level, rel_se_vif, select_identifiable
 from sim_core.residuals import compare, replay
 
 X = GEISS_AXES["X"]
@@ -186,10 +185,23 @@ def test_stribeck_level_follows_a_fitted_coulomb_level() -> None:
 def test_collinear_effects_have_a_large_variance_inflation() -> None:
     rng = np.random.default_rng(0)
     a, b = rng.normal(size=200), rng.normal(size=200)
-    _, vif = _rel_se_vif(np.c_[a, b])
+    _, vif = rel_se_vif(np.c_[a, b])
     assert np.all(vif < 1.2)
-    _, vif = _rel_se_vif(np.c_[a, a + 0.05 * b])
+    _, vif = rel_se_vif(np.c_[a, a + 0.05 * b])
     assert np.all(vif > 100.0)
+
+
+def test_selection_keeps_sensitive_distinct_effects() -> None:
+    # columns: a strong effect, one nearly a multiple of it, an independent one, and one
+    # so weak that the trace cannot fix it (a priori rel. s.e. 1 / (0.1 sqrt(200)) > 2 %)
+    rng = np.random.default_rng(1)
+    a, b, c = (rng.normal(size=200) for _ in range(3))
+    J = np.c_[100.0 * a, 90.0 * a + 2.0 * b, 50.0 * c, 0.1 * b]
+    chosen, info = select_identifiable(J, ["strong", "twin", "other", "weak"])
+    assert chosen == ["strong", "other"]
+    assert info["twin"]["decision"] == "confounded"
+    assert info["weak"]["decision"] == "insensitive"
+    assert info["strong"]["rel_se_apriori"] == pytest.approx(1.0 / np.linalg.norm(J[:, 0]), rel=0.1)
 
 
 def test_bad_requests_name_the_problem() -> None:

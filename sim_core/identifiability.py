@@ -1,0 +1,167 @@
+"""Identifiability and uncertainty of fitted parameters: noise levels, Jacobians, selection,
+confidence (for :mod:`sim_core.calibration`).
+
+A parameter is *identifiable* from a trace when the trace pins it down (small a priori
+standard error at the trace's noise level) and its effect is not a mix of the others' (small
+variance inflation factor of its Jacobian column).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+REL_SE_MAX = 0.02
+"""A candidate is identifiable if the trace, at its noise level, fixes it to this relative
+standard error (a priori, jointly with the parameters already chosen)."""
+
+VIF_MAX = 20.0
+"""... and its effect is not nearly a combination of the others': variance inflation factor
+``(C^-1)_ii`` of the normalised Jacobian columns at most this (R^2 <= 0.95)."""
+
+DIFF_STEP = 0.01
+"""Relative finite-difference step of the Jacobian: large enough to step over the encoder
+quantisation inside the loop, which makes the residual piecewise constant at tiny steps."""
+
+RESOLUTION = {
+    "x_L": (1e-9, 1e-8),
+    "x_M": (1e-9, 1e-8),
+    "e": (1e-9, 1e-8),
+    "v_L": (1e-6, 1e-5),
+    "w_M": (1e-3, 1e-3),
+    "i_q": (1e-3, 1e-3),
+    "tau_M": (1e-3, 1e-3),
+    "tau_ref": (1e-3, 1e-3),
+}
+"""Smallest noise level a signal is weighted by, (linear, rotary) axis, SI: the resolution a
+SINUMERIK trace records it with (1 nm / 1e-8 rad, 1 um/s, 1e-3 rad/s, 1 mA, 1 mN m)."""
+
+
+def noise_level(x: np.ndarray, floor: float = 0.0) -> float:
+    """Robust white-noise standard deviation of a sampled signal (its unit).
+
+    ``sigma = 1.4826 MAD(d4 x) / sqrt(70)`` with ``d4 x`` the fourth difference: for white
+    noise ``var(d4 x) = C(8, 4) sigma^2 = 70 sigma^2``, while a smooth signal's (a settling
+    tail ``exp(-kv t)``, a ramp, a parabola) is tiny; the median ignores the minority of
+    samples near kinks and steps. At least ``floor`` and ``1e-9 max|x|``, so a noiseless or
+    quantised signal keeps a finite weight.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> t = np.linspace(0.0, 1.0, 20001)
+    >>> round(noise_level(np.sin(2 * np.pi * t) + rng.normal(0.0, 0.01, t.size)), 3)
+    0.01
+    """
+    x = np.asarray(x, dtype=float)
+    if x.size < 5 or not np.all(np.isfinite(x)):
+        raise ValueError("noise_level: at least 5 samples, all finite, are required")
+    d = np.diff(x, 4)
+    mad = float(np.median(np.abs(d - np.median(d))))
+    return max(1.4826 * mad / math.sqrt(70.0), floor, 1e-9 * float(np.max(np.abs(x))), 1e-300)
+
+
+def forward_jacobian(
+    f: Callable[[np.ndarray], np.ndarray], u: np.ndarray, r0: np.ndarray
+) -> np.ndarray:
+    """Forward-difference Jacobian of ``f`` at ``u`` (``r0 = f(u)``), relative step
+    ``DIFF_STEP``; one evaluation per column."""
+    J = np.empty((r0.size, u.size))
+    for i in range(u.size):
+        h = DIFF_STEP * max(1.0, abs(u[i]))
+        du = u.copy()
+        du[i] += h
+        J[:, i] = (f(du) - r0) / h
+    return J
+
+
+def ar1_factor(r: np.ndarray) -> float:
+    """Long-run variance factor ``(1 + rho) / (1 - rho)`` of the lag-1 autocorrelation
+    ``rho`` (clipped to [0, 0.99]) of a residual block."""
+    s2 = float(np.mean(r * r))
+    if r.size <= 2 or s2 == 0.0:
+        return 1.0
+    rho = float(np.clip(np.mean(r[1:] * r[:-1]) / s2, 0.0, 0.99))
+    return (1.0 + rho) / (1.0 - rho)
+
+
+def covariance(J: np.ndarray, r: np.ndarray, splits: np.ndarray, n: int) -> np.ndarray:
+    """Covariance of the scaled parameters: ``s^2 (J^T J)^-1``, made robust per signal.
+
+    Each signal block ``k`` gets its own residual variance ``s_k^2 = mean(r_k^2)`` (a
+    misjudged noise level then does not skew the intervals) times the long-run factor
+    ``f_k`` of :func:`ar1_factor` (residuals of a simulated loop are not white: in-loop
+    quantisation and slow model error correlate them):
+    ``cov = m / (m - n) A^-1 (sum_k s_k^2 f_k J_k^T J_k) A^-1`` with ``A = J^T J``.
+    For white residuals of one variance this is ``s^2 (J^T J)^-1``.
+    """
+    A_inv = np.linalg.pinv(J.T @ J)
+    B = np.zeros_like(A_inv)
+    for Jk, rk in zip(np.split(J, splits), np.split(r, splits), strict=True):
+        B += float(np.mean(rk * rk)) * ar1_factor(rk) * (Jk.T @ Jk)
+    m = r.size
+    return m / max(m - n, 1) * (A_inv @ B @ A_inv)
+
+
+def rel_se_vif(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A priori relative standard errors (s = 1) and variance inflation factors."""
+    cov = np.linalg.pinv(J.T @ J)
+    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    norm = np.linalg.norm(J, axis=0)
+    if np.any(norm == 0.0):
+        return np.where(norm == 0.0, np.inf, se), np.where(norm == 0.0, np.inf, 1.0)
+    Jn = J / norm
+    vif = np.diag(np.linalg.pinv(Jn.T @ Jn))
+    return se, vif
+
+
+def select_identifiable(
+    J: np.ndarray, names: Sequence[str]
+) -> tuple[list[str], dict[str, dict[str, Any]]]:
+    """Greedy forward selection of identifiable parameters, most sensitive first.
+
+    Parameters
+    ----------
+    J : ndarray
+        Jacobian ``(m, n)`` of the noise-weighted residuals with respect to the parameters
+        scaled by their values (columns: effect of a relative change).
+    names : sequence of str
+        The ``n`` parameter names.
+
+    Returns
+    -------
+    chosen : list of str
+        Kept in the order of ``names``: each candidate, taken by decreasing column norm,
+        stays if with it every chosen parameter has an a priori relative standard error
+        ``<= REL_SE_MAX`` and a variance inflation factor ``<= VIF_MAX``.
+    info : dict
+        Per candidate ``rel_se_apriori``, ``vif``, ``sensitivity`` (column norm) and
+        ``decision`` (``fitted``, ``confounded``, ``insensitive``, ``spoils a fitted
+        parameter``).
+    """
+    norms = np.linalg.norm(J, axis=0)
+    chosen: list[int] = []
+    info: dict[str, dict[str, Any]] = {}
+    for i in np.argsort(-norms):
+        trial = [*chosen, int(i)]
+        se, vif = rel_se_vif(J[:, trial])
+        ok = bool(np.all(se <= REL_SE_MAX) and np.all(vif <= VIF_MAX))
+        if ok:
+            chosen = trial
+            why = "fitted"
+        elif vif[-1] > VIF_MAX:
+            why = "confounded"  # its effect is (nearly) a mix of the fitted ones'
+        elif se[-1] > REL_SE_MAX:
+            why = "insensitive"  # the trace does not pin it down
+        else:
+            why = "spoils a fitted parameter"  # would blur one already chosen
+        info[names[i]] = {
+            "rel_se_apriori": float(se[-1]),
+            "vif": float(vif[-1]),
+            "sensitivity": float(norms[i]),
+            "decision": why,
+        }
+    return [names[i] for i in sorted(chosen)], info
