@@ -66,9 +66,27 @@ def model_fingerprint() -> str:
     ``MODEL_VERSION`` (shows a model edited without a version bump)."""
     here = Path(__file__).parent
     h = hashlib.sha256()
-    for name in ("_kernel.py", "simulation.py", "machines.py", "mechanics.py", "friction.py"):
-        h.update((here / name).read_bytes())
+    for name in _MODEL_SOURCES:
+        path = here / name
+        if path.exists():  # modules come and go as the model is refactored
+            h.update(name.encode() + b"\0" + path.read_bytes())
     return h.hexdigest()[:16]
+
+
+_MODEL_SOURCES = (
+    "_arrays.py",
+    "_kernel.py",
+    "control.py",
+    "friction.py",
+    "machines.py",
+    "mechanics.py",
+    "parameters.py",
+    "pmsm.py",
+    "profiles.py",
+    "simulation.py",
+    "transforms.py",
+    "residuals.py",  # replay: how a trace drives the model
+)
 
 
 def parameter_values(axis: Axis) -> dict[str, float]:
