@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import re
 import secrets
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
@@ -21,7 +22,7 @@ from sqlalchemy.orm import Session
 
 from backend.db import Database
 from backend.ingest.sniff import HEAD_BYTES, KINDS, sniff_kind
-from backend.models import Axis, Job, Machine, Upload, UploadChunk
+from backend.models import Axis, IdempotencyKey, Job, Machine, Upload, UploadChunk
 from backend.services.ingest import AxisInfo, ingest, samples_path
 from backend.storage.spool import SPOOL_SUFFIX, SpooledFile
 
@@ -100,6 +101,7 @@ def store(
     *,
     chunk_bytes: int,
     fields: Mapping[str, str] | None = None,
+    idempotency_key: str | None = None,
 ) -> tuple[int, bool]:
     """Parse and store a spooled file with its metadata. Returns ``(upload_id, created)``.
 
@@ -122,6 +124,9 @@ def store(
             _, axis, axes = _resolve_axis(session, meta)
             existing = session.scalar(select(Upload.id).where(Upload.sha256 == spooled.sha256))
         if existing is not None:
+            if idempotency_key:
+                with db.write() as session:
+                    _remember_key(session, idempotency_key, existing)
             return existing, False
         # The slow part, outside any transaction: parse the whole file.
         ingested = ingest(spooled.path, kind, spooled.head, fields or {}, axes)
@@ -129,6 +134,7 @@ def store(
             machine, axis, _ = _resolve_axis(session, meta)
             existing = session.scalar(select(Upload.id).where(Upload.sha256 == spooled.sha256))
             if existing is not None:  # the same file arrived twice at once
+                _remember_key(session, idempotency_key, existing)
                 return existing, False
             upload = Upload(
                 machine_id=machine.id,
@@ -149,6 +155,7 @@ def store(
             session.flush()
             _write_chunks(session, upload.id, spooled.path, chunk_bytes)
             ingested.persist(session, upload.id)
+            _remember_key(session, idempotency_key, upload.id)
             session.add_all(
                 Job(upload_id=upload.id, kind=k, args=ingested.job_args.get(k, {}))
                 for k in ingested.jobs
@@ -157,6 +164,35 @@ def store(
     finally:
         spooled.path.unlink(missing_ok=True)
         samples_path(spooled.path).unlink(missing_ok=True)
+
+
+IDEMPOTENCY_KEY = re.compile(r"[A-Za-z0-9._:-]{8,128}")
+
+
+def check_idempotency_key(key: str | None) -> str | None:
+    """The ``Idempotency-Key`` header, validated (8-128 of ``A-Za-z0-9._:-``)."""
+    if key is None:
+        return None
+    if not IDEMPOTENCY_KEY.fullmatch(key):
+        raise UploadError(
+            400,
+            "Idempotency-Key must be 8-128 characters of A-Z a-z 0-9 . _ : -",
+            "Idempotency-Key",
+        )
+    return key
+
+
+def upload_for_key(db: Database, key: str | None) -> int | None:
+    """The upload an earlier request with this key stored, if any."""
+    if key is None:
+        return None
+    with db.read() as session:
+        return session.scalar(select(IdempotencyKey.upload_id).where(IdempotencyKey.key == key))
+
+
+def _remember_key(session: Session, key: str | None, upload_id: int) -> None:
+    if key is not None and session.get(IdempotencyKey, key) is None:
+        session.add(IdempotencyKey(key=key, upload_id=upload_id))
 
 
 def store_bytes(

@@ -188,3 +188,35 @@ def test_demo_uploads_are_labelled_demo_data(client: httpx.Client) -> None:
     for u in demo:
         assert u["label"] == "demo data"
         assert u["original_filename"].startswith("DEMO-")
+
+
+def test_idempotency_key_makes_a_retry_return_the_first_upload(
+    client: httpx.Client, server: Server
+) -> None:
+    content = npy_bytes(seed=313)
+    headers = {"Idempotency-Key": "agent-7f3a9c:capture-0001"}
+    first = client.post(
+        "/api/v1/uploads",
+        data={"machine": "GEISS", "sample_rate_hz": "1e6"},
+        files={"file": ("a.npy", content)},
+        headers=headers,
+    )
+    assert first.status_code == 201
+    before = db_counts(server)
+    retry = client.post(
+        "/api/v1/uploads",
+        data={"machine": "GEISS", "sample_rate_hz": "1e6"},
+        files={"file": ("a.npy", content)},
+        headers=headers,
+    )
+    assert retry.status_code == 200
+    assert retry.json() == {**first.json(), "status": retry.json()["status"]}
+    assert db_counts(server) == before
+    bad = client.post(
+        "/api/v1/uploads",
+        data={"machine": "GEISS"},
+        files={"file": ("a.npy", content)},
+        headers={"Idempotency-Key": "x y"},
+    )
+    assert bad.status_code == 400
+    assert bad.json()["field"] == "Idempotency-Key"

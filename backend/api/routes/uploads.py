@@ -22,6 +22,7 @@ from backend.api.schemas import (
     UploadDetail,
     UploadOut,
 )
+from backend.db import Database
 from backend.jobs import runner
 from backend.models import Axis, Job, Machine, Signal, Upload
 from backend.services import comparison, downsample, signals
@@ -62,7 +63,11 @@ _MULTIPART_DOC: dict[str, Any] = {
     responses={200: {"model": UploadCreated, "description": "same content stored before"}},
 )
 async def create_upload(request: Request, db: DatabaseDep, settings: SettingsDep) -> JSONResponse:
-    """Store a file. 201 when new; 200 with the earlier id when the same content exists."""
+    """Store a file. 201 when new; 200 with the earlier id when the same content exists
+    or when the ``Idempotency-Key`` header repeats an earlier request's (a retry)."""
+    key = service.check_idempotency_key(request.headers.get("idempotency-key"))
+    if (earlier := service.upload_for_key(db, key)) is not None:
+        return _created_response(db, earlier, created=False)
     spooled = await spool_multipart(
         request.headers.get("content-type"),
         request.headers.get("content-length"),
@@ -81,11 +86,16 @@ async def create_upload(request: Request, db: DatabaseDep, settings: SettingsDep
             meta,
             chunk_bytes=settings.blob_chunk_bytes,
             fields=spooled.fields,
+            idempotency_key=key,
         )
     finally:
         spooled.discard()
     if created:
         request.app.state.runner.wake()
+    return _created_response(db, upload_id, created=created)
+
+
+def _created_response(db: Database, upload_id: int, *, created: bool) -> JSONResponse:
     with db.read() as session:
         upload = session.get_one(Upload, upload_id)
         body = UploadCreated(
