@@ -6,6 +6,10 @@ current control every ``T_c`` (with ``n_sub`` plant sub-steps), speed control ev
 by the trapezoidal rule (the 2x2 system solved exactly, so the electrical energy balance holds
 per step), mechanics by semi-implicit Euler with spring, friction and the gantry coupling
 from the start of the step; friction enters through its secant ``F(v) / v``, implicitly.
+
+numba's on-disk cache (``cache=True``) is keyed on this file only: after editing a jitted
+helper in another module (control, pmsm, friction, mechanics), touch this file or delete
+``sim_core/__pycache__/*.nbi`` so the kernel is recompiled with it.
 """
 
 from __future__ import annotations

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from numba import njit
 
 from ._fields import non_negative, param, positive, require
-from .pmsm import field_weakening_i_d
 
 KV_SIEMENS_TO_SI = 1000.0 / 60.0
 """1 (m/min)/mm in 1/s: 16.6667 (eq. 4-4)."""
@@ -183,10 +182,25 @@ def current_references(
     i_max: float,
     field_weakening: bool,
 ) -> tuple[float, float]:
-    """Torque setpoint to ``(i_d_ref, i_q_ref)`` in A: i_d = 0 below base speed (eq. 3-16),
-    field weakening above it (eq. 3-18..3-20), i_q from the torque incl. the reluctance
-    term, both within the current limit ``i_max``."""
-    i_d_ref = field_weakening_i_d(w_e, psi_f, L_d, u_max, i_max) if field_weakening else 0.0
-    iq_lim = math.sqrt(max(i_max * i_max - i_d_ref * i_d_ref, 0.0))
-    k_t = 1.5 * p * (psi_f + (L_d - L_q) * i_d_ref)
-    return i_d_ref, min(max(tau_ref / k_t, -iq_lim), iq_lim)
+    """Torque setpoint to a feasible ``(i_d_ref, i_q_ref)`` in A.
+
+    Below base speed i_d = 0 (eq. 3-16/3-17). Above it (eq. 3-18..3-20) the steady-state
+    flux linkage ``sqrt((psi_f + L_d i_d)^2 + (L_q i_q)^2)`` must stay within
+    ``0.9 u_max / |w_e|`` (10 % headroom for the resistive drop and control): i_d is made
+    as negative as that needs (at most ``-0.9 i_max``), and i_q is limited by what the
+    voltage and the current limit ``i_max`` leave. i_q includes the reluctance term.
+    """
+    k_t0 = 1.5 * p * psi_f
+    i_q = min(max(tau_ref / k_t0, -i_max), i_max)
+    i_d = 0.0
+    psi_lim = 0.9 * u_max / abs(w_e) if w_e != 0.0 else math.inf
+    if field_weakening and psi_f * psi_f + (L_q * i_q) ** 2 > psi_lim * psi_lim:
+        rad = psi_lim * psi_lim - (L_q * i_q) ** 2
+        i_d = (math.sqrt(rad) - psi_f) / L_d if rad > 0.0 else -psi_f / L_d
+        i_d = min(max(i_d, -0.9 * i_max), 0.0)
+    iq_lim = math.sqrt(max(i_max * i_max - i_d * i_d, 0.0))
+    if field_weakening:
+        rad = psi_lim * psi_lim - (psi_f + L_d * i_d) ** 2
+        iq_lim = min(iq_lim, math.sqrt(max(rad, 0.0)) / L_q)
+    k_t = 1.5 * p * (psi_f + (L_d - L_q) * i_d)
+    return i_d, min(max(tau_ref / k_t, -iq_lim), iq_lim)

@@ -73,20 +73,6 @@ def torque(i_d: float, i_q: float, psi_f: float, L_d: float, L_q: float, p: floa
 
 
 @njit(cache=True)
-def field_weakening_i_d(w_e: float, psi_f: float, L_d: float, u_max: float, i_max: float) -> float:
-    """d-current reference above base speed (eq. 3-18..3-20), in A.
-
-    Keeps the no-load voltage ``w_e (psi_f + L_d i_d)`` at 90 % of ``u_max`` so the current
-    controller keeps voltage headroom; zero below base speed, never beyond ``-0.9 i_max``.
-    """
-    aw = abs(w_e)
-    if aw * psi_f <= 0.9 * u_max:
-        return 0.0
-    i_d = (0.9 * u_max / aw - psi_f) / L_d
-    return max(i_d, -0.9 * i_max)
-
-
-@njit(cache=True)
 def electrical_step(
     i_d: float,
     i_q: float,

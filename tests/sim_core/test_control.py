@@ -117,3 +117,36 @@ def test_plain_python_mode_runs(tmp_path) -> None:
     )
     jit = simulate(GEISS_AXES["X"], __import__("sim_core").Step(0.001), 0.01)
     assert float(out.stdout) == pytest.approx(float(jit.e[-1]), rel=1e-9)
+
+
+def test_speed_measurement_low_pass_lags_by_its_time_constant() -> None:
+    """At constant acceleration a first-order filter lags by 1 / (2 pi f_lp), plus half a
+    speed period from differencing the encoder angle."""
+    from sim_core import SolverConfig, Trapezoid
+
+    f_lp = 100.0
+    r = simulate(
+        with_overrides(GEISS_AXES["Y1"], {"f_lp": f_lp, "speed_feedforward": 1}),
+        Trapezoid(0.1, 1.0, 2.0, 0.0, 0.01),
+        0.3,
+        solver=SolverConfig(T_rec=125e-6),
+    )
+    sel = (r.t > 0.1) & (r.t < 0.3)  # accelerating at 2 m/s^2 until 0.51 s
+    w, w_meas = r.w_M[sel], r.signal("w_meas")[sel]
+    dwdt = np.gradient(r.w_M, r.t)[sel]
+    lag = np.median((w - w_meas) / dwdt)
+    assert lag == pytest.approx(1.0 / (2 * np.pi * f_lp) + 0.5 * 125e-6, rel=0.05)
+
+
+def test_current_and_speed_limits_hold() -> None:
+    from sim_core import Step
+
+    # a torque limit above what the drive module can supply: the current limit binds
+    axis = with_overrides(GEISS_AXES["Y1"], {"tau_max": 60.0})
+    r = simulate(axis, Step(0.3, 0.0, 0.0), 0.4)
+    i_max = axis.params.motor.i_max
+    assert np.max(np.hypot(r.i_d, r.i_q)) <= i_max * 1.02
+    assert np.max(np.abs(r.i_q)) > 0.95 * i_max
+    # a large step asks for more than n_max: the speed setpoint is clipped at w_max
+    w_ref = r.signal("w_ref")
+    assert np.max(np.abs(w_ref)) == pytest.approx(axis.params.motor.w_max)

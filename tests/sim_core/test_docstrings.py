@@ -57,11 +57,11 @@ def test_parameter_fields_carry_unit_and_description(record) -> None:
 
 def test_modules_cite_the_thesis_equations() -> None:
     for mod, eqs in (
-        (pmsm, ["3-9", "3-18"]),
+        (pmsm, ["3-9", "3-24"]),
         (mechanics, ["3-65", "3-66", "3-59"]),
         (friction, ["3-77", "3-75", "3-50", "3-69"]),
         (analytic, ["4-1", "4-2", "4-3", "4-6"]),
-        (control, ["4-4"]),
+        (control, ["4-4", "3-18"]),
         (profiles, []),
     ):
         src = inspect.getsource(mod)
