@@ -3,8 +3,11 @@
 The model of an axis is driven by the trace's setpoint (:func:`~sim_core.residuals.replay`)
 and chosen parameters are moved until the residuals ``measured - model``, each divided by its
 signal's noise level, are least (``scipy.optimize.least_squares``, trust-region reflective,
-on parameters scaled by their initial values). Confidence intervals come from the Jacobian at
-the solution: ``cov = s^2 (J^T J)^-1`` with ``s^2 = sum(r^2) / (m - n)``.
+on parameters scaled by their start values). A signal the model cannot explain down to its
+noise is weighted by the misfit left instead (re-weighted over up to ``PASSES`` fits).
+Confidence intervals come from the Jacobian at the solution, ``cov = s^2 (J^T J)^-1``, with
+``s^2`` taken per signal and widened for correlated residuals
+(:func:`~sim_core.identifiability.covariance`).
 
 Parameters are addressed by the flat names of :func:`~sim_core.simulation.parameter_names`.
 Re-fitting later traces with the same ``params`` shows the drift of each one over time.
@@ -47,7 +50,10 @@ CANDIDATES = {
 """Parameters that wear or setup changes, by axis kind, from which the default set is picked:
 Coulomb (``F_c``, at the motor ``T_f``), viscous (``sigma``, ``B_M``) and Stribeck (``F_s``)
 friction, inertia (``J_M``, load ``m_L`` | ``J_L``), the weakest stiffness (``k_S`` screw |
-``k_g`` gear) and its damping ratio ``D``, the position-loop gain ``kv``."""
+``k_g`` gear) and its damping ratio ``D``, the position-loop gain ``kv``. The speed-loop
+gains are left out (pass them in ``params`` to fit them): on a positioning trace ``K_p_w``
+acts like the inertia (variance inflation ~50 against ``J_M``), so they are taken as set on
+the drive."""
 
 FIT_SIGNALS = ("x_L", "x_M", "e", "v_L", "w_M", "i_q", "tau_M", "tau_ref")
 """Measured signals a calibration fits (any subset present)."""
@@ -320,6 +326,16 @@ def _detect_feedforward(
     return (other, {"speed_feedforward": 1.0 - now}) if better else (axis, {})
 
 
+def _at_bound(
+    names: Sequence[str], u: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> tuple[str, ...]:
+    """Parameters within 1e-4 of the box width from a bound (trust-region reflective keeps
+    its iterates strictly inside, so exact equality never happens)."""
+    tol = 1e-4 * (hi - lo)
+    inside = (lo + tol < u) & (u < hi - tol)
+    return tuple(p for p, ok in zip(names, inside, strict=True) if not ok)
+
+
 class _Meter:
     """Progress of one calibration: the identifiability step fills the first 10 %, the fit
     approaches 95 % (``1 - exp(-k / (8 (n + 1)))``: a fit takes about 5-15 Jacobians)."""
@@ -498,7 +514,7 @@ def calibrate(
         noise=sigma,
         weights=dict(prob.noise),
         detected=detected,
-        at_bound=tuple(p for p, x, a, b in zip(names, fit.x, lo, hi, strict=True) if not a < x < b),
+        at_bound=_at_bound(names, fit.x, lo, hi),
         signals=tuple(sig),
         n_samples=int(t.size),
         n_evaluations=prob.n_eval,
