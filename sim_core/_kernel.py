@@ -7,14 +7,17 @@ by the trapezoidal rule (the 2x2 system solved exactly, so the electrical energy
 per step), mechanics by semi-implicit Euler with spring, friction and the gantry coupling
 from the start of the step; friction enters through its secant ``F(v) / v``, implicitly.
 
-numba's on-disk cache (``cache=True``) is keyed on this file only: after editing a jitted
-helper in another module (control, pmsm, friction, mechanics), touch this file or delete
-``sim_core/__pycache__/*.nbi`` so the kernel is recompiled with it.
+numba's on-disk cache (``cache=True``) is keyed on this file's modification time only, not
+on the jitted helpers it calls from other modules; so that an edited helper is never run
+from a stale compiled kernel, importing this module bumps this file's time when a helper
+module is newer (:func:`_invalidate_stale_cache`).
 """
 
 from __future__ import annotations
 
 import math
+import os
+from pathlib import Path
 
 import numpy as np
 from numba import njit
@@ -26,6 +29,22 @@ from .mechanics import screw_stiffness_at
 from .pmsm import electrical_step, pwm_voltages, torque
 
 __all__ = ["DIVERGED_STATES", "N_SIG", "SIGNALS", "AxisArrays", "SolverArrays", "run"]
+
+_HELPERS = ("control.py", "friction.py", "mechanics.py", "pmsm.py", "transforms.py")
+
+
+def _invalidate_stale_cache() -> None:
+    """Make numba recompile the kernel when a module it calls into changed after it."""
+    here = Path(__file__)
+    try:
+        newest = max((here.parent / name).stat().st_mtime for name in _HELPERS)
+        if newest > here.stat().st_mtime:
+            os.utime(here, (newest, newest))
+    except OSError:
+        pass  # read-only install: caches there are built from one consistent source
+
+
+_invalidate_stale_cache()
 
 
 @njit(cache=True)
