@@ -295,3 +295,17 @@ def test_every_parameter_is_documented(fn) -> None:
     doc = inspect.getdoc(fn) or ""
     for name in inspect.signature(fn).parameters:
         assert f"{name} :" in doc, f"{fn.__name__}: parameter {name!r} undocumented"
+
+
+def test_compare_rotary_axis_uses_its_units_and_in_position_window() -> None:
+    ax = GEISS_AXES["B"]
+    t = np.arange(0.0, 0.8, 2e-3)
+    x = Trapezoid(0.3, 2.0, 20.0, 0.0, 0.02).sample(t)[0]  # rad, rad/s, rad/s^2
+    model = replay(ax, t, x)
+    c = compare(t, {"x_M": model.x_M, "e": model.e}, model)
+    assert c.kind == "rotary" and c.position_signal == "x_M"
+    assert c.to_payload()["units"] == {"x_M": "rad", "e": "rad"}
+    assert c.moves_measured["band"] == pytest.approx(math.radians(0.01))
+    # the motor encoder closes B's loop: e is the setpoint minus the quantised motor angle
+    q = ax.params.encoder.q_M / ax.params.train.i_g  # one encoder step seen at the output
+    assert np.max(np.abs(model.e - (model.x_ref - model.x_M))) <= 0.5 * q + 1e-12
