@@ -45,7 +45,6 @@ async function route() {
   document.title = `${TITLES[ctx.page]} · AxisWatch`;
   root.replaceChildren(el("p", { class: "muted" }, "Loading…"));
   try {
-    await plotlyReady();
     const mod = await loader();
     if (mine !== generation) return;
     root.replaceChildren();
@@ -58,11 +57,6 @@ async function route() {
     root.append(el("p", { class: "notice error", role: "alert" }, `Could not load this page: ${e.message}`));
   }
   document.body.dataset.ready = "true";
-}
-
-function plotlyReady() {
-  if (window.Plotly) return Promise.resolve();
-  return new Promise((resolve) => window.addEventListener("load", () => resolve(), { once: true }));
 }
 
 function showHealth() {

@@ -16,7 +16,7 @@ export function displayUnit(unit, small = false) {
 
 const scaled = (v, s) => (s === 1 ? v : v.map((x) => (x === null ? null : x * s)));
 // WebGL for long series, SVG for short ones (crisper, and tests can see the SVG points).
-const lineType = (n) => (n > 2000 ? "scattergl" : "scatter");
+const lineType = (n) => (n > 6000 ? "scattergl" : "scatter");
 const baseLayout = (extra = {}) => ({
   margin: { l: 70, r: 20, t: 30, b: 45 },
   legend: { orientation: "h", y: -0.2 },
@@ -215,7 +215,7 @@ function stripPrefix(columns, prefix) {
 export function waveformChart(wf) {
   const series = [["raw", wf.raw], ["filtered", wf.filtered], ["envelope", wf.envelope]].filter(([, s]) => s && s.t);
   const data = series.map(([name, s]) => ({
-    type: "scattergl", mode: "lines", name: `${name} (mV)`, x: s.t.map((t) => t * 1e3), y: s.v.map((v) => v * 1e3),
+    type: lineType(s.t.length), mode: "lines", name: `${name} (mV)`, x: s.t.map((t) => t * 1e3), y: s.v.map((v) => v * 1e3),
     line: name === "envelope" ? { width: 2 } : { width: 1 },
   }));
   const band = wf.band_hz ? ` — band-pass ${wf.band_hz[0] / 1e3}-${wf.band_hz[1] / 1e3} kHz` : "";

@@ -3,6 +3,16 @@
 import { chartCsv } from "./charts.js";
 import { el } from "./dom.js";
 
+/** Resolves when the (async-loaded) Plotly bundle has run; rejects if it failed to load. */
+export function plotlyReady() {
+  if (window.Plotly) return Promise.resolve(window.Plotly);
+  return new Promise((resolve, reject) => {
+    const script = document.getElementById("plotly-script");
+    script.addEventListener("load", () => resolve(window.Plotly), { once: true });
+    script.addEventListener("error", () => reject(new Error("the Plotly bundle did not load")), { once: true });
+  });
+}
+
 const CONFIG = { responsive: true, displaylogo: false, modeBarButtonsToRemove: ["sendDataToCloud"] };
 
 /**
@@ -21,6 +31,7 @@ export function chart(id, label, { height } = {}) {
     async draw(spec) {
       current = spec;
       if (spec.layout.height) plot.style.height = `${spec.layout.height}px`;
+      await plotlyReady();
       await window.Plotly.react(plot, spec.data, spec.layout, CONFIG);
     },
     /** Call `fetchWindow(tMin, tMax)` (null, null on reset) after a zoom on the x axis. */
@@ -40,6 +51,7 @@ export function chart(id, label, { height } = {}) {
 }
 
 export function purge(root) {
+  if (!window.Plotly) return;
   for (const node of root.querySelectorAll(".js-plotly-plot")) window.Plotly.purge(node);
 }
 

@@ -56,3 +56,10 @@ def test_3d_view_connects_through_the_app_and_the_gantry_moves(server: Server, p
     blob = httpx.get(server.url + recs[0]["url"], timeout=30)
     assert blob.status_code == 200 and len(blob.content) == recs[0]["size_bytes"] > 1000
     page.locator("#recordings").get_by_role("button").first.wait_for(timeout=30_000)
+
+    # The same client plays the recording with no live socket.
+    with page.expect_console_message(lambda m: "File loaded" in m.text, timeout=90_000):
+        page.goto(server.url + recs[0]["player_url"], wait_until="load", timeout=60_000)
+    # Leaving the live page closed its proxied socket without an error in the app.
+    time.sleep(1.0)
+    assert "viser_socket" not in server.log(), server.log()[-4000:]

@@ -108,7 +108,8 @@ async def viser_socket(websocket: WebSocket) -> None:
             ):
                 await task
         await upstream.close()
-        with contextlib.suppress(RuntimeError):
+        # The browser may be gone already (tab closed): nothing left to close then.
+        with contextlib.suppress(RuntimeError, WebSocketDisconnect):
             await websocket.close()
 
 

@@ -27,8 +27,18 @@ export async function render(root, ctx) {
     el("a", { href: urls.paramsView(machine.name, axis.name, uploadId) }, "Open in the parameter editor"),
     el("a", { href: `#/3d?upload=${uploadId}` }, "Show in 3D"),
   ] : [];
+  const calMsg = el("span", { "aria-live": "polite" });
+  const calibrate = uploadId ? el("button", { type: "button", id: "calibrate", onclick: async () => {
+    calMsg.replaceChildren("starting…");
+    try {
+      const job = await api.calibrate(machine.name, axis.name, { upload_id: uploadId, reference: true, name: `reference from upload ${uploadId}` });
+      calMsg.replaceChildren(`calibration job #${job.job_id} queued — `, el("a", { href: "#/uploads" }, "see the queue"));
+    } catch (e) {
+      calMsg.replaceChildren(errorNotice(e, "Calibration"));
+    }
+  } }, "Calibrate (healthy reference)") : null;
   root.append(el("div", { class: "toolbar" }, el("h2", {}, `${machine.name} ${axis.name}`), field("Axis", axisPick),
-    traces.length ? field("Trace", tracePick) : null, ...links));
+    traces.length ? field("Trace", tracePick) : null, ...links, calibrate, calMsg));
 
   const traceChart = chart("trace-chart", `${axis.name} demand and measured signals`);
   const traceBox = el("div", {}, traceChart.node);

@@ -102,6 +102,7 @@ export async function render(root, ctx) {
   const simDuration = el("input", { id: "params-sim-duration", type: "number", step: "any", value: "3" });
   const simChart = chart("params-sim-chart", `${axis.name} simulation with edited parameters`);
   const simBox = el("div", {}, simChart.node);
+  simChart.node.hidden = true;
   let lastSim = null;
   const simulate = el("button", { type: "button", id: "params-simulate", onclick: async () => {
     msg.replaceChildren(notice("Simulating…"));
@@ -109,6 +110,7 @@ export async function render(root, ctx) {
     body[axis.kind === "rotary" ? "to_deg" : "to_mm"] = Number(simTarget.value);
     try {
       const sim = await api.simulate(body);
+      simChart.node.hidden = false;
       await simChart.draw(simulationChart(sim, lastSim));
       lastSim = sim;
       msg.replaceChildren(notice("Simulation done."));
@@ -162,14 +164,16 @@ function residualDiff(before, after) {
 
 function diffTable(a, b, preset) {
   if (!a || !b) return notice("Choose two sets.");
-  const names = [...new Set([...Object.keys(a.values || {}), ...Object.keys(b.values || {})])];
-  const differ = names.filter((n) => (a.values?.[n] ?? null) !== (b.values?.[n] ?? null));
+  // A calibrated set holds only what it fitted; everything else is the preset's value.
+  const value = (s, n) => s.values?.[n] ?? preset[n]?.value ?? null;
+  const names = [...new Set([...Object.keys(preset), ...Object.keys(a.values || {}), ...Object.keys(b.values || {})])];
+  const differ = names.filter((n) => value(a, n) !== value(b, n));
   if (!differ.length) return notice("The two sets are identical.");
   return el("table", { class: "metrics", id: "diff-table" },
     el("thead", {}, el("tr", {}, ["name", "unit", "A", "B", "B − A", "change"].map((h) => el("th", { scope: "col" }, h)))),
     el("tbody", {}, differ.map((n) => {
-      const va = a.values?.[n];
-      const vb = b.values?.[n];
+      const va = value(a, n);
+      const vb = value(b, n);
       const both = typeof va === "number" && typeof vb === "number";
       return el("tr", { "data-param": n }, el("td", {}, n), el("td", {}, preset[n]?.unit ?? ""), el("td", {}, num(va, 6)), el("td", {}, num(vb, 6)),
         el("td", {}, both ? num(vb - va, 4) : "–"), el("td", {}, both && va !== 0 ? `${num(100 * (vb - va) / Math.abs(va), 3)} %` : "–"));
