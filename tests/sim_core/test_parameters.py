@@ -192,3 +192,29 @@ def test_simulate_refuses_bad_inputs_by_name() -> None:
 
         tab = LoadTable((0.0,), (1.0,), "load")
         simulate(ax, Step(0.001), 0.01, loads=[tab, tab])
+
+
+def test_replaying_a_recorded_setpoint_reproduces_the_run() -> None:
+    """A trace's set position, replayed as a Sampled setpoint, drives the same motion."""
+    from sim_core import Sampled, Trapezoid
+
+    prof = Trapezoid(0.4, 0.5, 2.0, 0.1, 0.01)
+    ref = simulate(GEISS_AXES["Y1"], prof, 1.5)
+    t = np.r_[0.0, ref.t]
+    trace = Sampled(t, prof.sample(t)[0])  # what a servo trace at 1 ms records
+    rep = simulate(GEISS_AXES["Y1"], trace, 1.5, x_start=0.1)
+    assert np.max(np.abs(rep.x_L - ref.x_L)) < 0.01 * np.max(np.abs(ref.e))
+    assert np.max(np.abs(rep.e - ref.e)) < 0.01 * np.max(np.abs(ref.e))
+
+
+def test_rotary_axes_hold_their_output_load_torques() -> None:
+    """B and C under the thesis's 5 and 10 N m output loads (sec. 4.9.1): the integral speed
+    controller removes the steady position error."""
+    from sim_core import LoadTable
+
+    for name, load in (("B", 5.0), ("C", 10.0)):
+        tab = LoadTable.steps((0.2,), (load,), at="load")
+        r = simulate(GEISS_AXES[name], Step(0.1, 0.0, 0.0), 1.5, loads=[tab])
+        dip = np.max(np.abs(r.e[(r.t > 0.2) & (r.t < 0.4)]))
+        assert dip > 1e-6  # the load is felt (so the next check could fail)
+        assert abs(r.x_ref[-1] - r.x_L[-1]) < 1e-3 * 0.1 + load / GEISS_AXES[name].params.train.k_g
