@@ -7,8 +7,9 @@ COPY pyproject.toml README.md ./
 COPY backend ./backend
 COPY sim_core ./sim_core
 COPY frontend ./frontend
-RUN pip install . && useradd --system --uid 10001 axiswatch \
-    && mkdir /data && chown axiswatch /data
+# Compile the jitted kernels once into the image (a cold compile takes 6-25 s).
+RUN pip install . && python -c "import sim_core, sim_core.ae; sim_core.warm_up(); sim_core.ae.warm_up()" \
+    && useradd --system --uid 10001 axiswatch && mkdir /data && chown axiswatch /data
 USER axiswatch
 VOLUME ["/data"]
 EXPOSE 8000

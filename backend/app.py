@@ -11,7 +11,18 @@ from fastapi.staticfiles import StaticFiles
 
 from backend import __version__, demo, migrations
 from backend.api import errors
-from backend.api.routes import ae, axes, frontend, health, jobs, machines, simulate, uploads
+from backend.api.routes import (
+    ae,
+    alarms,
+    axes,
+    axis_health,
+    frontend,
+    health,
+    jobs,
+    machines,
+    simulate,
+    uploads,
+)
 from backend.api.routes import viewer as viewer_routes
 from backend.db import Database
 from backend.jobs.runner import Handler, JobRunner
@@ -68,6 +79,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     api.include_router(axes.router)
     api.include_router(simulate.router)
     api.include_router(ae.router)
+    api.include_router(axis_health.router)
+    api.include_router(alarms.router)
     api.include_router(viewer_routes.router)
     app.include_router(api)
     app.include_router(viewer_routes.client_router)
@@ -78,15 +91,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
 def job_handlers() -> dict[str, Handler]:
     """Job kind -> handler. Imported here so the science loads once, at start."""
-    from backend.services.ae_features import run_features_job
-    from backend.services.calibration import run_calibrate_job
-    from backend.services.comparison import run_compare_job
+    from backend.services.pipeline import HANDLERS
 
-    return {
-        "compare": run_compare_job,
-        "calibrate": run_calibrate_job,
-        "ae_features": run_features_job,
-    }
+    return HANDLERS
 
 
 def warm_up() -> None:

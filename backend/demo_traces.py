@@ -24,6 +24,7 @@ T_SERVO = 0.002  # s, SINUMERIK servo cycle (sample file, sampleRateSettings)
 SCALE_RESOLUTION = 50e-9  # m, chosen: LC 183 with 20 um grating, interpolated to 50 nm
 NOISE_X = 0.1e-6  # m rms, chosen: a quiet direct scale
 NOISE_I = 0.05  # A rms, chosen: current measurement noise of a 9 A motor module
+IQ_PEAK_TO_RMS = 1.0 / math.sqrt(2.0)  # the drive traces rms current; the model's i_q is peak
 
 
 def trapezoid(
@@ -113,7 +114,7 @@ def simulated_trace_xml(
         ),
         sinumerik_signal(
             name.format("ActCurr32"),
-            measured("i_q", NOISE_I),
+            IQ_PEAK_TO_RMS * measured("i_q", 0.0) + rng.normal(0.0, NOISE_I, t.size),
             T_SERVO,
             axis_name=axis_name,
             description="Torque-prod. Current act. Val. i(q) (32 bit)",

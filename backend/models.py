@@ -261,3 +261,74 @@ class IdempotencyKey(Base):
     key: Mapped[str] = mapped_column(String(128), primary_key=True)
     upload_id: Mapped[int] = mapped_column(ForeignKey("uploads.id", ondelete="CASCADE"))
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+
+class Baseline(Base):
+    """A healthy reference of one feature on one axis, direction and feed band.
+
+    ``value`` is the mean of ``n`` healthy records and ``u`` the standard uncertainty of
+    that mean (s / sqrt(n), thesis eq. 6-10); ``feed_m_s`` the records' median feed.
+    """
+
+    __tablename__ = "baselines"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    axis_id: Mapped[int] = mapped_column(ForeignKey("axes.id", ondelete="CASCADE"))
+    feature: Mapped[str] = mapped_column(String(32), default="rms")
+    direction: Mapped[str | None] = mapped_column(String(1), nullable=True)
+    feed_m_s: Mapped[float | None] = mapped_column(Float, nullable=True)
+    feed_min_m_s: Mapped[float | None] = mapped_column(Float, nullable=True)
+    feed_max_m_s: Mapped[float | None] = mapped_column(Float, nullable=True)
+    value: Mapped[float] = mapped_column(Float)
+    u: Mapped[float] = mapped_column(Float)
+    n: Mapped[int] = mapped_column(Integer)
+    upload_ids: Mapped[list[int]] = mapped_column(JSON, default=list)
+    active: Mapped[bool] = mapped_column(Boolean, default=True)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+
+class AlarmRules(Base):
+    """The alarm rules of one axis (JSON, validated by the health service)."""
+
+    __tablename__ = "alarm_rules"
+
+    axis_id: Mapped[int] = mapped_column(
+        ForeignKey("axes.id", ondelete="CASCADE"), primary_key=True
+    )
+    rules: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
+    updated_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+
+class Alarm(Base):
+    """A raised alarm with what triggered it; acknowledged and cleared by people/rules."""
+
+    __tablename__ = "alarms"
+    __table_args__ = (
+        CheckConstraint("status IN ('active', 'acknowledged', 'cleared')", name="alarm_status"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    axis_id: Mapped[int] = mapped_column(ForeignKey("axes.id", ondelete="CASCADE"))
+    source: Mapped[str] = mapped_column(String(64))
+    severity: Mapped[str] = mapped_column(String(16))
+    status: Mapped[str] = mapped_column(String(16), default="active")
+    message: Mapped[str] = mapped_column(Text)
+    explanation: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
+    sensor_doubtful: Mapped[bool] = mapped_column(Boolean, default=False)
+    raised_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    acknowledged_at: Mapped[datetime | None] = mapped_column(UTCDateTime, nullable=True)
+    acknowledged_by: Mapped[str | None] = mapped_column(String(64), nullable=True)
+    cleared_at: Mapped[datetime | None] = mapped_column(UTCDateTime, nullable=True)
+
+
+class SensorCheck(Base):
+    """A pencil-lead-break check of an axis's AE sensor (``mounting`` counts remounts)."""
+
+    __tablename__ = "sensor_checks"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    axis_id: Mapped[int] = mapped_column(ForeignKey("axes.id", ondelete="CASCADE"))
+    mounting: Mapped[int] = mapped_column(Integer, default=1)
+    amplitude_v: Mapped[float] = mapped_column(Float)
+    duration_s: Mapped[float] = mapped_column(Float)
+    recorded_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)

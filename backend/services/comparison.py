@@ -8,6 +8,7 @@ the setpoint's time grid, and held against the model by :func:`sim_core.residual
 from __future__ import annotations
 
 import io
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -20,12 +21,16 @@ from backend.db import Database
 from backend.ingest.trace import SignalKind, TraceSignal
 from backend.jobs.runner import JobContext
 from backend.models import Axis, Result, Upload
-from backend.services import models, signals
+from backend.services import life, models, signals
 from backend.services.downsample import minmax
 from sim_core import residuals
+from sim_core.mechanics import LinearTrainParams
 
 COMPARISON = "comparison"
 STORED_POINTS = 20_000  # per signal kept for charts; metrics use every sample
+# SINAMICS reports currents as rms values (r0078, the trace's ActCurr); the model's i_q is the
+# peak of the phase current (amplitude-invariant dq): measured rms -> peak before comparing.
+IQ_RMS_TO_PEAK = math.sqrt(2.0)
 
 # Trace signal kind -> model signal (sim_core._kernel.SIGNALS), in order of preference.
 MEASURED: Mapping[str, tuple[SignalKind, ...]] = {
@@ -67,7 +72,8 @@ def trace_input(trace: list[TraceSignal], axis_name: str) -> TraceInput:
     for name, kinds in MEASURED.items():
         sig = _first(mine, kinds)
         if sig is not None and sig.value.size >= 2:
-            measured[name] = np.interp(setpoint.time, sig.time, sig.value)
+            scale = IQ_RMS_TO_PEAK if name == "i_q" else 1.0
+            measured[name] = scale * np.interp(setpoint.time, sig.time, sig.value)
     if not measured:
         raise ValueError(f"the trace has no measured signal of axis {axis_name} to compare")
     return TraceInput(t, setpoint.value.copy(), measured)
@@ -107,6 +113,9 @@ def run_compare_job(ctx: JobContext) -> None:
     }
     blob = _pack(data, result, comparison)
     store_result(ctx.db, ctx.upload_id, COMPARISON, payload, blob)
+    train = model.params.train
+    if isinstance(train, LinearTrainParams):  # the ballscrew's duty: what its life is spent on
+        store_result(ctx.db, ctx.upload_id, life.DUTY, life.duty_payload(result, train.lead), None)
 
 
 def _pack(data: TraceInput, result: Any, comparison: Any) -> bytes:

@@ -1,0 +1,297 @@
+"""Alarm rules, evaluated after every assessment: raise with debounce, clear, explain.
+
+Rules per axis (JSON, :data:`DEFAULT_RULES` until an engineer changes them):
+``ae_high_wear`` / ``ae_elevated`` on the AE load factor (JCGM 106 decision: the limit is
+exceeded with probability >= ``confidence``; debounce ``n`` of ``m``, clear after ``k``),
+``residual`` on the model residual rms of ``signal`` against ``factor`` x its rms in the
+reference calibration (the noise level), ``drift`` on fitted parameters that moved more than
+``relative`` from the reference with disjoint 95 % intervals.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from backend.db import Database
+from backend.models import Alarm, AlarmRules, ParameterSet, Result, SensorCheck, Upload, utcnow
+from backend.services import health, models
+from backend.services.comparison import COMPARISON
+from sim_core import failure_modes, uncertainty
+from sim_core.health import PLBCheck, sensor_health
+
+# Chosen defaults: 5x is Table 8-3's high wear, 3x the upper edge of normal; 3 of 5 records
+# keeps one noisy record from raising; a drift of 20 % in friction is well beyond what a
+# reference fit's confidence interval spans (< 1 % on the demo traces).
+DEFAULT_RULES: dict[str, dict[str, Any]] = {
+    "ae_high_wear": {
+        "enabled": True,
+        "limit": 5.0,
+        "confidence": 0.95,
+        "severity": "alarm",
+        "n": 3,
+        "m": 5,
+        "k": 3,
+    },
+    "ae_elevated": {
+        "enabled": True,
+        "limit": 3.0,
+        "confidence": 0.95,
+        "severity": "warning",
+        "n": 3,
+        "m": 5,
+        "k": 3,
+    },
+    "residual": {
+        "enabled": True,
+        "signal": "i_q",
+        "factor": 2.0,
+        "severity": "warning",
+        "n": 2,
+        "m": 3,
+        "k": 2,
+    },
+    "drift": {
+        "enabled": True,
+        "parameters": ["F_c", "sigma", "m_L"],
+        "relative": 0.2,
+        "severity": "warning",
+    },
+}
+_INTS = ("n", "m", "k")
+
+
+def rules_for(session: Session, axis_id: int) -> dict[str, dict[str, Any]]:
+    row = session.get(AlarmRules, axis_id)
+    merged = {k: dict(v) for k, v in DEFAULT_RULES.items()}
+    if row is not None:
+        for name, rule in row.rules.items():
+            merged.setdefault(name, {}).update(rule)
+    return merged
+
+
+def validate_rules(rules: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """Refuse unknown rules and bad values with a message naming them."""
+    out: dict[str, dict[str, Any]] = {}
+    for name, rule in rules.items():
+        if name not in DEFAULT_RULES:
+            raise ValueError(f"unknown rule {name!r}; rules are {', '.join(DEFAULT_RULES)}")
+        if not isinstance(rule, dict):
+            raise ValueError(f"rule {name!r} must be an object")
+        for key, value in rule.items():
+            if key not in DEFAULT_RULES[name]:
+                raise ValueError(f"rule {name!r} has no setting {key!r}")
+            expected = type(DEFAULT_RULES[name][key])
+            if expected is float and isinstance(value, int) and not isinstance(value, bool):
+                value = float(value)
+            if not isinstance(value, expected):
+                raise ValueError(f"{name}.{key} must be {expected.__name__}")
+        merged = {**DEFAULT_RULES[name], **rule}
+        if all(k in merged for k in _INTS):  # DebounceConfig checks 1 <= n <= m, k >= 1
+            failure_modes.DebounceConfig(**{k: merged[k] for k in _INTS})
+        if "confidence" in merged and not 0.5 <= merged["confidence"] < 1:
+            raise ValueError(f"{name}.confidence must be in [0.5, 1)")
+        out[name] = rule
+    return out
+
+
+def sensor_state(session: Session, axis_id: int) -> dict[str, Any] | None:
+    """Bayesian sensor/coupling health from the pencil-lead checks of the current mounting."""
+    checks = session.scalars(
+        select(SensorCheck)
+        .where(SensorCheck.axis_id == axis_id)
+        .order_by(SensorCheck.recorded_at, SensorCheck.id)
+    ).all()
+    if not checks:
+        return None
+    mounting = checks[-1].mounting
+    current = [PLBCheck(c.amplitude_v, c.duration_s) for c in checks if c.mounting == mounting]
+    state = sensor_health(current)
+    return {
+        "p_faulty": state.p_faulty,
+        "doubtful": state.doubtful,
+        "mounting": mounting,
+        "checks": len(current),
+    }
+
+
+def evaluate(db: Database, axis_id: int) -> None:
+    """Run every rule of an axis over its history; raise or clear alarms."""
+    with db.write() as session:
+        rules = rules_for(session, axis_id)
+        sensor = sensor_state(session, axis_id)
+        doubtful = bool(sensor and sensor["doubtful"])
+        points = [
+            p for p in health.axis_evaluations(session, axis_id) if "a" in p and not p["spike"]
+        ]
+        for name in ("ae_high_wear", "ae_elevated"):
+            rule = rules[name]
+            if not rule["enabled"]:
+                continue
+            over = [
+                uncertainty.confident_exceedance(p["a"], p["u"], rule["limit"], rule["confidence"])
+                for p in points
+            ]
+            triggers = [p for p, o in zip(points, over, strict=True) if o][-rule["n"] :]
+            _apply(
+                session,
+                axis_id,
+                name,
+                rule,
+                over,
+                doubtful,
+                f"AE load factor confidently above {rule['limit']:g}x baseline in "
+                f"{rule['n']} of the last {rule['m']} records",
+                {"records": _refs(triggers), "signals": ["ae"]},
+                "ae_class",
+                "",
+            )
+        _residual_rule(session, axis_id, rules["residual"], doubtful)
+        _drift_rule(session, axis_id, rules["drift"], doubtful)
+
+
+def _refs(points: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    return [
+        {
+            "upload_id": p["upload_id"],
+            "record": p["index"],
+            "time": p["time"],
+            "a": p["a"],
+            "p_exceed": p.get("p_exceed"),
+        }
+        for p in points
+    ]
+
+
+def _apply(
+    session: Session,
+    axis_id: int,
+    source: str,
+    rule: dict[str, Any],
+    over: list[bool],
+    doubtful: bool,
+    message: str,
+    explanation: dict[str, Any],
+    kind: failure_modes.AlarmKind,
+    signal_name: str,
+) -> None:
+    cfg = failure_modes.DebounceConfig(n=rule.get("n", 1), m=rule.get("m", 1), k=rule.get("k", 1))
+    active_now = bool(over) and bool(failure_modes.debounce(over, cfg)[-1])
+    open_alarm = session.scalar(
+        select(Alarm).where(
+            Alarm.axis_id == axis_id,
+            Alarm.source == source,
+            Alarm.status.in_(("active", "acknowledged")),
+        )
+    )
+    if active_now and open_alarm is None:
+        causes = failure_modes.likely_causes([failure_modes.alarm_signal(kind, signal_name)])
+        session.add(
+            Alarm(
+                axis_id=axis_id,
+                source=source,
+                severity=rule["severity"],
+                message=message,
+                sensor_doubtful=doubtful,
+                explanation={
+                    **explanation,
+                    "likely_causes": [
+                        {
+                            "key": m.key,
+                            "component": m.component,
+                            "mode": m.mode,
+                            "detection": list(m.detection),
+                        }
+                        for m in causes
+                    ],
+                },
+            )
+        )
+    elif not active_now and open_alarm is not None and over:
+        open_alarm.status = "cleared"
+        open_alarm.cleared_at = utcnow()
+
+
+def _residual_rule(session: Session, axis_id: int, rule: dict[str, Any], doubtful: bool) -> None:
+    if not rule["enabled"]:
+        return
+    reference = models.reference_set(session, axis_id)
+    noise = (reference.fit.get("residual_rms") or {}).get(rule["signal"]) if reference else None
+    if not noise:
+        return
+    rows = session.execute(
+        select(Upload.id, Upload.recorded_at, Upload.received_at, Result.payload)
+        .join(Result, Result.upload_id == Upload.id)
+        .where(Upload.axis_id == axis_id, Result.kind == COMPARISON)
+    ).all()
+    rows = sorted(rows, key=lambda r: (r.recorded_at or r.received_at, r.id))
+    values = [((r.payload.get("metrics") or {}).get(rule["signal"]) or {}).get("rms") for r in rows]
+    pairs = [(r, v) for r, v in zip(rows, values, strict=True) if v is not None]
+    limit = rule["factor"] * float(noise)
+    over = [v > limit for _, v in pairs]
+    triggers = [{"upload_id": r.id, "rms": v} for r, v in pairs if v > limit][-rule["n"] :]
+    _apply(
+        session,
+        axis_id,
+        f"residual:{rule['signal']}",
+        rule,
+        over,
+        doubtful,
+        f"model residual of {rule['signal']} above {rule['factor']:g}x its reference "
+        f"level ({limit:.3g})",
+        {"uploads": triggers, "limit": limit, "signals": [rule["signal"]]},
+        "residual",
+        rule["signal"],
+    )
+
+
+def _drift_rule(session: Session, axis_id: int, rule: dict[str, Any], doubtful: bool) -> None:
+    if not rule["enabled"]:
+        return
+    reference = models.reference_set(session, axis_id)
+    if reference is None:
+        return
+    later = session.scalars(
+        select(ParameterSet)
+        .where(
+            ParameterSet.axis_id == axis_id,
+            ParameterSet.source == "calibration",
+            ParameterSet.is_reference.is_(False),
+            ParameterSet.created_at >= reference.created_at,
+        )
+        .order_by(ParameterSet.created_at, ParameterSet.id)
+    ).all()
+    for name in rule["parameters"]:
+        ref = reference.values.get(name)
+        if ref is None or not later:
+            continue
+        over = [_drifted(reference, s, name, rule["relative"]) for s in later]
+        last = later[-1]
+        _apply(
+            session,
+            axis_id,
+            f"drift:{name}",
+            {**rule, "n": 1, "m": 1, "k": 1},
+            over,
+            doubtful,
+            f"fitted {name} moved {100 * (last.values.get(name, ref) / ref - 1):+.0f} % "
+            f"from the reference",
+            {
+                "parameter_sets": [reference.id, last.id],
+                "uploads": [reference.upload_id, last.upload_id],
+            },
+            "drift",
+            name,
+        )
+
+
+def _drifted(ref: ParameterSet, fit: ParameterSet, name: str, relative: float) -> bool:
+    a, b = ref.values.get(name), fit.values.get(name)
+    if a is None or b is None or a == 0:
+        return False
+    moved = abs(b / a - 1) > relative
+    ci_a, ci_b = ref.ci.get(name), fit.ci.get(name)
+    disjoint = bool(ci_a and ci_b and (ci_a[1] < ci_b[0] or ci_b[1] < ci_a[0]))
+    return moved and (disjoint or not (ci_a and ci_b))

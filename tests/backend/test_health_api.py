@@ -1,0 +1,149 @@
+"""Baselines, load factor with uncertainty, alarms with debounce, trends, sensor checks."""
+
+from __future__ import annotations
+
+import io
+
+import httpx
+import numpy as np
+import pytest
+
+from tests.backend.test_ae_api import wait_done
+
+
+def capture_csv(noise_rms: float, seed: int, n: int = 32768, fs: float = 1e6) -> bytes:
+    """A TiePie-layout AE record of white noise with the given RMS, V."""
+    x = np.random.default_rng(seed).normal(0.0, noise_rms, n)
+    out = io.StringIO()
+    out.write(f"Sample frequency;{fs:.0f} Hz\nRecord length;{n}\n\nTime (s);Ch1 (V)\n")
+    for i, v in enumerate(x):
+        out.write(f"{i / fs:.7f};{v:.6e}\n")
+    return out.getvalue().encode()
+
+
+def upload(client: httpx.Client, content: bytes, when: str, feed: int = 10000) -> int:
+    response = client.post(
+        "/api/v1/uploads",
+        data={
+            "machine": "GEISS",
+            "axis": "Z",
+            "direction": "+",
+            "feed_mm_min": str(feed),
+            "recorded_at": when,
+        },
+        files={"file": (f"z_{when}.csv", content)},
+    )
+    assert response.status_code == 201, response.text
+    uid = int(response.json()["id"])
+    assert wait_done(client, uid)["status"] == "done"
+    return uid
+
+
+@pytest.fixture(scope="module")
+def z_history(server) -> dict:
+    """Three healthy Z records make the baseline; then five at ~6x (high wear)."""
+    with httpx.Client(base_url=server.url, timeout=60) as c:
+        healthy = [upload(c, capture_csv(0.004, s), f"2026-03-0{s}T08:00:00Z") for s in (1, 2, 3)]
+        base = c.post("/api/v1/machines/GEISS/axes/Z/baselines", json={"upload_ids": healthy})
+        assert base.status_code == 201, base.text
+        before = c.get("/api/v1/machines/GEISS/axes/Z/health").json()
+        worn = [
+            upload(c, capture_csv(0.024, 10 + s), f"2026-09-0{s}T08:00:00Z")
+            for s in (1, 2, 3, 4, 5)
+        ]
+        return {"healthy": healthy, "worn": worn, "baseline": base.json(), "before": before}
+
+
+def test_baseline_mean_and_uncertainty_of_the_mean(z_history: dict) -> None:
+    base = z_history["baseline"]
+    assert base["n"] == 3 and base["direction"] == "+"
+    assert base["feed_mm_min"] == pytest.approx(10000)
+    # White noise 0-500 kHz through the 50-450 kHz band pass: sqrt(0.8) of its RMS.
+    assert base["value"] == pytest.approx(0.004 * np.sqrt(0.8), rel=0.03)
+    assert 0 < base["u"] < 0.01 * base["value"]  # s / sqrt(3) of three near-equal records
+    assert z_history["before"]["class"] == "smooth"
+
+
+def test_worn_records_are_high_wear_with_confident_exceedance(
+    client: httpx.Client, z_history: dict
+) -> None:
+    health = client.get("/api/v1/machines/GEISS/axes/Z/health").json()
+    assert health["class"] == "high_wear"
+    lf = health["load_factor"]
+    assert lf["value"] == pytest.approx(6.0, rel=0.05)
+    assert lf["p_exceed"]["5x"] > 0.95
+    assert lf["upload_id"] == z_history["worn"][-1]
+
+
+def test_alarm_raised_after_debounce_explains_itself(client: httpx.Client, z_history: dict) -> None:
+    alarms = [a for a in client.get("/api/v1/alarms").json() if a["axis"] == "Z"]
+    sources = {a["source"]: a for a in alarms}
+    assert {"ae_high_wear", "ae_elevated"} <= set(sources)
+    alarm = sources["ae_high_wear"]
+    assert alarm["severity"] == "alarm" and alarm["status"] == "active"
+    refs = alarm["explanation"]["records"]
+    assert len(refs) == 3  # the default rule: 3 of the last 5 records
+    assert {r["upload_id"] for r in refs} <= set(z_history["worn"])
+    causes = {c["key"] for c in alarm["explanation"]["likely_causes"]}
+    assert causes, "an AE alarm names the failure modes AE detects"
+
+    acked = client.post(f"/api/v1/alarms/{alarm['id']}/ack")
+    assert acked.status_code == 200 and acked.json()["status"] == "acknowledged"
+    cleared = client.post(f"/api/v1/alarms/{alarm['id']}/clear")
+    assert cleared.json()["status"] == "cleared"
+    assert client.post(f"/api/v1/alarms/{alarm['id']}/ack").status_code == 409
+
+
+def test_trends_carry_baseline_and_threshold_bands(client: httpx.Client, z_history: dict) -> None:
+    body = client.get(
+        "/api/v1/machines/GEISS/axes/Z/trends", params={"feature": "rms", "direction": "+"}
+    ).json()
+    assert len(body["points"]) == 8
+    assert body["points"][0]["time"] < body["points"][-1]["time"]
+    b = body["baseline"]["value"]
+    assert body["thresholds"] == pytest.approx({"2x": 2 * b, "3x": 3 * b, "5x": 5 * b})
+    assert [p["cls"] for p in body["points"]][-5:] == ["high_wear"] * 5
+
+
+def test_life_and_rul_appear_once_there_is_a_trend(client: httpx.Client, z_history: dict) -> None:
+    life = client.get("/api/v1/machines/GEISS/axes/Z/health").json()["life"]
+    assert life["C_a_N"] > 0
+    assert life["f_w"] == pytest.approx(1.5 + (6.0 - 5.0) / 5.0, rel=0.05)  # Table 8-3 knots
+    assert life["rul_h"] is not None  # the load factor trend is already past 5x
+    assert life["rul_h"] == 0.0
+
+
+def test_bad_baseline_and_rules_are_422(client: httpx.Client, z_history: dict) -> None:
+    y1 = next(u for u in client.get("/api/v1/uploads").json() if u["axis"] == "Y1")
+    bad = client.post("/api/v1/machines/GEISS/axes/Z/baselines", json={"upload_ids": [y1["id"]]})
+    assert bad.status_code == 422 and "not an upload of axis Z" in bad.json()["detail"]
+    rules = client.put(
+        "/api/v1/machines/GEISS/axes/Z/alarm-rules", json={"ae_high_wear": {"n": 9, "m": 5}}
+    )
+    assert rules.status_code == 422
+    unknown = client.put(
+        "/api/v1/machines/GEISS/axes/Z/alarm-rules", json={"vibes": {"limit": 2.0}}
+    )
+    assert unknown.status_code == 422 and "vibes" in unknown.json()["detail"]
+    ok = client.put(
+        "/api/v1/machines/GEISS/axes/Z/alarm-rules", json={"ae_high_wear": {"limit": 6.5}}
+    )
+    assert ok.status_code == 200 and ok.json()["ae_high_wear"]["limit"] == 6.5
+
+
+def test_sensor_checks_raise_the_fault_probability(client: httpx.Client) -> None:
+    first = client.post(
+        "/api/v1/machines/GEISS/axes/X/sensor-checks", json={"amplitude_v": 1.0, "duration_s": 2e-3}
+    ).json()
+    weak = client.post(
+        "/api/v1/machines/GEISS/axes/X/sensor-checks",
+        json={"amplitude_v": 0.45, "duration_s": 1.1e-3},
+    ).json()
+    assert weak["p_faulty"] > first["p_faulty"]
+    assert weak["checks"] == 2
+
+
+def test_failure_mode_table(client: httpx.Client) -> None:
+    modes = client.get("/api/v1/failure-modes").json()
+    assert len(modes) >= 8
+    assert all(m["detection"] or m["key"] for m in modes)
