@@ -12,11 +12,14 @@ agent from sending the same queue twice.
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import json
 import os
 import sqlite3
+import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Literal
@@ -82,7 +85,9 @@ class Queue:
             raise QueueLockedError(
                 f"another axiswatch agent is using {state_dir} (lock {state_dir / 'agent.lock'})"
             ) from None
-        self._db = sqlite3.connect(self.path, isolation_level=None)
+        # One connection, serialised by a lock: the agent may be driven from another thread.
+        self._mutex = threading.RLock()
+        self._db = sqlite3.connect(self.path, isolation_level=None, check_same_thread=False)
         self._db.execute("PRAGMA journal_mode=WAL")
         self._db.execute("PRAGMA synchronous=FULL")
         self._db.executescript(_SCHEMA)
@@ -102,11 +107,11 @@ class Queue:
 
     def latest_by_path(self) -> dict[Path, tuple[int, int]]:
         """``path -> (size, mtime_ns)`` of the newest entry of every path ever queued."""
-        rows = self._db.execute(
+        rows = self._query(
             "SELECT path, size, mtime_ns FROM files WHERE id IN "
             "(SELECT max(id) FROM files GROUP BY path)"
         )
-        return {Path(p): (int(s), int(m)) for p, s, m in rows}
+        return {Path(str(p)): (int(s), int(m)) for p, s, m in rows}  # type: ignore[call-overload]
 
     def enqueue(
         self,
@@ -139,7 +144,7 @@ class Queue:
 
     def due(self, now: float | None = None, limit: int = 100) -> list[Entry]:
         """Pending entries whose retry time has come, oldest first."""
-        rows = self._db.execute(
+        rows = self._query(
             f"SELECT {_COLUMNS} FROM files WHERE state = 'pending' AND next_at <= ? "
             "ORDER BY next_at, id LIMIT ?",
             (time.time() if now is None else now, limit),
@@ -147,8 +152,8 @@ class Queue:
         return [_entry(r) for r in rows]
 
     def next_due_at(self) -> float | None:
-        row = self._db.execute("SELECT min(next_at) FROM files WHERE state = 'pending'").fetchone()
-        return None if row[0] is None else float(row[0])
+        [row] = self._query("SELECT min(next_at) FROM files WHERE state = 'pending'")
+        return None if row[0] is None else float(row[0])  # type: ignore[arg-type]
 
     def finish(
         self,
@@ -177,25 +182,28 @@ class Queue:
             )
 
     def entries(self) -> list[Entry]:
-        rows = self._db.execute(f"SELECT {_COLUMNS} FROM files ORDER BY id")
+        rows = self._query(f"SELECT {_COLUMNS} FROM files ORDER BY id")
         return [_entry(r) for r in rows]
 
     def counts(self) -> dict[str, int]:
-        rows = self._db.execute("SELECT state, count(*) FROM files GROUP BY state")
-        return {state: int(n) for state, n in rows}
+        rows = self._query("SELECT state, count(*) FROM files GROUP BY state")
+        return {str(state): int(n) for state, n in rows}  # type: ignore[call-overload]
 
-    class _Tx:
-        def __init__(self, db: sqlite3.Connection) -> None:
-            self.db = db
+    def _query(self, sql: str, params: tuple[object, ...] = ()) -> list[tuple[object, ...]]:
+        with self._mutex:
+            return self._db.execute(sql, params).fetchall()
 
-        def __enter__(self) -> None:
-            self.db.execute("BEGIN IMMEDIATE")
-
-        def __exit__(self, exc_type: object, *_: object) -> None:
-            self.db.execute("ROLLBACK" if exc_type is not None else "COMMIT")
-
-    def _tx(self) -> Queue._Tx:
-        return Queue._Tx(self._db)
+    @contextlib.contextmanager
+    def _tx(self) -> Iterator[None]:
+        """``BEGIN IMMEDIATE`` ... ``COMMIT`` (fsync'd: ``synchronous=FULL``)."""
+        with self._mutex:
+            self._db.execute("BEGIN IMMEDIATE")
+            try:
+                yield
+            except BaseException:
+                self._db.execute("ROLLBACK")
+                raise
+            self._db.execute("COMMIT")
 
 
 _COLUMNS = (

@@ -1,0 +1,81 @@
+"""Helpers shared by the agent, crash-safety and backup tests and the load benchmark."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import sqlite3
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def token_command_exists() -> bool:
+    """True once the server has ``axiswatch token create`` (authentication is being added)."""
+    from backend.cli import build_parser
+
+    try:
+        with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):
+            build_parser().parse_args(["token", "create", "--help"])
+    except SystemExit as exc:  # --help exits 0, an unknown command exits 2
+        return exc.code == 0
+    return True
+
+
+def make_token_file(data_dir: Path, dest: Path, *, machine: str = "GEISS") -> Path:
+    """Write an uploader token for ``machine`` to ``dest``: a real one from
+    ``axiswatch token create`` when the command exists, a placeholder before that (the
+    server then accepts unauthenticated uploads and ignores the header)."""
+    token = "no-auth-yet-placeholder"
+    if token_command_exists():
+        out = subprocess.run(
+            [
+                *(sys.executable, "-m", "backend.cli", "token", "create"),
+                *("--data-dir", str(data_dir), "--role", "uploader"),
+                *("--machine", machine, "--name", "tests"),
+            ],
+            cwd=REPO,
+            capture_output=True,
+            text=True,
+            check=True,
+            env={**os.environ},
+        )
+        token = out.stdout.strip().splitlines()[-1].strip()
+    dest.write_text(token + "\n", encoding="utf-8")
+    return dest
+
+
+def npy_bytes(seed: int, n: int = 5_000) -> bytes:
+    """A small valid .npy file (an AE-like record in volts), unique per seed."""
+    buf = io.BytesIO()
+    np.save(buf, np.random.default_rng(seed).normal(0, 0.004, n).astype(np.float32))
+    return buf.getvalue()
+
+
+def ro(db_path: Path) -> sqlite3.Connection:
+    """A read-only connection to the server's SQLite file."""
+    return sqlite3.connect(f"file:{db_path}?mode=ro", uri=True)
+
+
+def upload_rows(db_path: Path) -> list[tuple[int, str, int]]:
+    """``(id, sha256, size_bytes)`` of every upload, read from the file itself."""
+    con = ro(db_path)
+    try:
+        return [
+            (int(i), str(s), int(n))
+            for i, s, n in con.execute("SELECT id, sha256, size_bytes FROM uploads ORDER BY id")
+        ]
+    finally:
+        con.close()
+
+
+def stored_content(con: sqlite3.Connection, upload_id: int) -> bytes:
+    rows = con.execute(
+        "SELECT data FROM upload_chunks WHERE upload_id = ? ORDER BY seq", (upload_id,)
+    ).fetchall()
+    return b"".join(r[0] for r in rows)
