@@ -27,23 +27,20 @@ def token_command_exists() -> bool:
     return True
 
 
-def make_token_file(data_dir: Path, dest: Path, *, machine: str = "GEISS") -> Path:
-    """Write an uploader token for ``machine`` to ``dest``: a real one from
+def make_token_file(
+    data_dir: Path, dest: Path, *, machine: str | None = "GEISS", role: str = "uploader"
+) -> Path:
+    """Write a token for ``role`` (scoped to ``machine``) to ``dest``: a real one from
     ``axiswatch token create`` when the command exists, a placeholder before that (the
-    server then accepts unauthenticated uploads and ignores the header)."""
+    server then accepts unauthenticated requests and ignores the header)."""
     token = "no-auth-yet-placeholder"
     if token_command_exists():
+        args = [sys.executable, "-m", "backend.cli", "token", "create"]
+        args += ["--data-dir", str(data_dir), "--role", role, "--name", f"tests-{role}"]
+        if machine is not None:
+            args += ["--machine", machine]
         out = subprocess.run(
-            [
-                *(sys.executable, "-m", "backend.cli", "token", "create"),
-                *("--data-dir", str(data_dir), "--role", "uploader"),
-                *("--machine", machine, "--name", "tests"),
-            ],
-            cwd=REPO,
-            capture_output=True,
-            text=True,
-            check=True,
-            env={**os.environ},
+            args, cwd=REPO, capture_output=True, text=True, check=True, env={**os.environ}
         )
         token = out.stdout.strip().splitlines()[-1].strip()
     dest.write_text(token + "\n", encoding="utf-8")
