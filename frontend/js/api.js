@@ -21,8 +21,18 @@ function query(params) {
   return s ? `?${s}` : "";
 }
 
+// Browser sessions: the CSRF token from /auth/login or /auth/me goes on every state-changing
+// request. A 401 anywhere asks the app (an event) to show the login form.
+let csrfToken = null;
+const LOGIN_REQUIRED = "axiswatch:login-required";
+
+function unauthorized(detail) {
+  window.dispatchEvent(new CustomEvent(LOGIN_REQUIRED, { detail }));
+}
+
 async function request(method, path, body) {
   const init = { method, headers: { Accept: "application/json" } };
+  if (method !== "GET" && csrfToken) init.headers["X-CSRF-Token"] = csrfToken;
   if (body !== undefined) {
     init.headers["Content-Type"] = "application/json";
     init.body = JSON.stringify(body);
@@ -36,6 +46,7 @@ async function request(method, path, body) {
   const data = await response.json().catch(() => ({}));
   if (!response.ok) {
     const detail = typeof data.detail === "string" ? data.detail : `${response.status} ${response.statusText}`;
+    if (response.status === 401 && !path.startsWith("/auth/")) unauthorized(detail);
     throw new ApiError(response.status, detail, data.field ?? null);
   }
   return data;
@@ -64,11 +75,13 @@ function uploadFile(formData, onProgress) {
     const xhr = new XMLHttpRequest();
     xhr.open("POST", `${BASE}/uploads`);
     xhr.setRequestHeader("Accept", "application/json");
+    if (csrfToken) xhr.setRequestHeader("X-CSRF-Token", csrfToken);
     xhr.responseType = "json";
     xhr.upload.addEventListener("progress", (e) => {
       if (e.lengthComputable) onProgress(e.loaded / e.total);
     });
     xhr.addEventListener("load", () => {
+      if (xhr.status === 401) unauthorized(xhr.response?.detail || "log in to upload");
       resolve({ status: xhr.status, body: xhr.response || {} });
     });
     xhr.addEventListener("error", () => resolve({ status: 0, body: { detail: "network error: the upload did not reach the server" } }));
@@ -77,6 +90,23 @@ function uploadFile(formData, onProgress) {
 }
 
 export const api = {
+  LOGIN_REQUIRED,
+  /** Who is calling; keeps the session's CSRF token. 404: this server has no logins. */
+  me: async () => {
+    const who = await get("/auth/me");
+    csrfToken = who.csrf_token ?? null;
+    return who;
+  },
+  login: async (username, password) => {
+    const who = await post("/auth/login", { username, password });
+    csrfToken = who.csrf_token ?? null;
+    return who;
+  },
+  logout: async () => {
+    const out = await post("/auth/logout");
+    csrfToken = null;
+    return out;
+  },
   health: () => get("/health"),
   machines: () => get("/machines"),
   machine: (name) => get(`/machines/${enc(name)}`),

@@ -1,6 +1,6 @@
 // Hash router: #/<page>/<path...>?<query>. Each page module exports render(root, ctx)
 // and may return a cleanup function (stop polling, purge charts) run on navigation.
-import { api } from "./api.js";
+import { api, ApiError } from "./api.js";
 import { el } from "./dom.js";
 import { purge } from "./plot.js";
 
@@ -66,6 +66,42 @@ function showHealth() {
     .catch((e) => { health.textContent = `service unreachable: ${e.message}`; health.className = "health bad"; });
 }
 
+/** The signed-in user in the header; null when this server has no logins (404). */
+async function showUser() {
+  const box = document.getElementById("user");
+  try {
+    const who = await api.me();
+    const out = who.kind === "session"
+      ? el("button", { type: "button", class: "small", onclick: async () => { await api.logout().catch(() => null); window.location.reload(); } }, "Log out")
+      : null;
+    box.replaceChildren(`${who.name} (${who.role}) `, out || "");
+    document.body.dataset.role = who.role;
+    return who;
+  } catch (e) {
+    if (e instanceof ApiError && e.status === 401) {
+      box.replaceChildren("not logged in");
+      return { loginRequired: true };
+    }
+    box.replaceChildren();
+    return null; // no auth on this server (404) or unreachable: pages say so themselves
+  }
+}
+
+async function showLogin(reason) {
+  generation += 1;
+  if (cleanup) { try { cleanup(); } catch (e) { console.warn(e); } cleanup = null; }
+  const root = document.getElementById("view");
+  purge(root);
+  const mod = await import("./pages/login.js");
+  root.replaceChildren();
+  document.body.dataset.page = "login";
+  await mod.render(root, { reason, onLogin: async () => { await showUser(); route(); } });
+  document.body.dataset.ready = "true";
+}
+
 window.addEventListener("hashchange", route);
+window.addEventListener(api.LOGIN_REQUIRED, (e) => {
+  if (document.body.dataset.page !== "login") showLogin(e.detail);
+});
 showHealth();
-route();
+showUser().then((who) => (who?.loginRequired ? showLogin("Log in to see the machines.") : route()));

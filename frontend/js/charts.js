@@ -245,8 +245,9 @@ export function trendChart(trend, feature = "rms", unit = "V") {
   const data = [{
     type: "scatter", mode: "markers", name: `${feature} (${unit})`,
     x: pts.map((p) => p.time), y: pts.map((p) => p.value),
-    text: pts.map((p) => `upload ${p.upload_id}, record ${p.record}, feed ${p.feed_mm_min} mm/min`),
+    text: pts.map((p) => `upload ${p.upload_id}, record ${p.record}, feed ${Math.round(p.feed_mm_min)} mm/min${p.cls ? `, ${p.cls}` : ""}${p.p_exceed ? `, P(>5x) ${(100 * (p.p_exceed["5x"] ?? 0)).toFixed(1)} %` : ""}${p.spike ? ", EM spike (excluded)" : ""}`),
     hovertemplate: "%{y:.4g}<br>%{text}<extra></extra>",
+    marker: { size: 9, symbol: pts.map((p) => (p.spike ? "x" : "circle")), color: pts.map((p) => CLASS_COLOURS[p.cls] || "#0b6bcb") },
   }];
   const shapes = [];
   const annotations = [];
@@ -264,8 +265,11 @@ export function trendChart(trend, feature = "rms", unit = "V") {
     if (v !== null && v !== undefined) hline(v, colours[k] || "#68737d", "dash", `${k} baseline`);
   }
   if (!pts.length) annotations.push(...empty("no trend points yet"));
+  else if (trend.baseline?.value == null) annotations.push({ xref: "paper", yref: "paper", x: 0.5, y: 1.02, yanchor: "bottom", showarrow: false, text: "no baseline established yet: no x2 / x3 / x5 bands" });
   return { data, layout: baseLayout({ hovermode: "closest", shapes, annotations, xaxis: { type: "date", title: { text: "time" } }, yaxis: { title: { text: `${feature} (${unit})` } } }) };
 }
+
+const CLASS_COLOURS = { smooth: "#1a7f37", normal: "#2da44e", elevated: "#d4a72c", high_wear: "#b42318" };
 
 /** AE along the screw (GET /uploads/{id}/ae-position): envelope against nut travel. */
 export function aeAlongScrew(pos, hits = []) {

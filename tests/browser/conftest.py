@@ -5,13 +5,18 @@ from __future__ import annotations
 import os
 import re
 import shutil
+import subprocess
+import sys
 import tempfile
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 from urllib.parse import urlparse
 
 import pytest
+
+from tests.conftest import REPO, Server
 
 CHROMIUM = Path("/usr/bin/chromium")
 ARGS = [
@@ -106,12 +111,75 @@ class PageWatch:
         assert self.console == [], f"console errors: {self.console}"
 
 
+# An engineer for the browser tests when the server has logins: made once per server with
+# the CLI, logged in once (the login endpoint is rate-limited), the session cookie reused.
+ENGINEER = ("browser-engineer", "browser-engineer-password-1")
+_sessions: dict[str, list[Any]] = {}
+
+
+def _server_has_logins(url: str) -> bool:
+    import httpx
+
+    return httpx.get(f"{url}/api/v1/auth/me", timeout=30).status_code != 404
+
+
+def log_in(pg: Any, server: Server) -> None:
+    """Give ``pg``'s browser context a logged-in engineer session (no-op without logins)."""
+    if not _server_has_logins(server.url):
+        return
+    if server.url not in _sessions:
+        subprocess.run(
+            [sys.executable, "-m", "backend.cli", "user", "create", "--data-dir",
+             str(server.data_dir), "--username", ENGINEER[0], "--role", "engineer",
+             "--password-stdin"],
+            input=ENGINEER[1] + "\n", text=True, capture_output=True, cwd=REPO, timeout=60,
+        )  # fmt: skip
+        r = pg.request.post(
+            f"{server.url}/api/v1/auth/login",
+            data={"username": ENGINEER[0], "password": ENGINEER[1]},
+        )
+        assert r.ok, f"log in as {ENGINEER[0]}: {r.status} {r.text()}"
+        _sessions[server.url] = pg.context.cookies()
+    else:
+        pg.context.add_cookies(_sessions[server.url])
+
+
+def api_json(pg: Any, server: Server, path: str, method: str = "GET", body: Any = None) -> Any:
+    """Call the API with the page's session (and its CSRF token for writes); (status, json)."""
+    headers = {}
+    if method != "GET":
+        me = pg.request.get(f"{server.url}/api/v1/auth/me")
+        if me.ok and me.json().get("csrf_token"):
+            headers["X-CSRF-Token"] = me.json()["csrf_token"]
+    r = pg.request.fetch(f"{server.url}{path}", method=method, data=body, headers=headers)
+    try:
+        return r.status, r.json()
+    except Exception:
+        return r.status, None
+
+
 @pytest.fixture()
-def page(page_and_outside_requests: tuple[Any, list[str]]) -> Iterator[Any]:
-    """A page whose test fails on page errors, console errors and requests to other hosts."""
+def page(page_and_outside_requests: tuple[Any, list[str]], server: Server) -> Iterator[Any]:
+    """A logged-in page whose test fails on page errors, console errors and requests to
+    other hosts."""
     pg, outside = page_and_outside_requests
     watch = PageWatch(pg)
     pg.watch = watch
+    log_in(pg, server)
     yield pg
     watch.assert_clean()
     assert outside == [], f"the page tried to reach other hosts: {outside}"
+
+
+def wait_for_jobs(pg: Any, server: Server, timeout_s: float = 120.0) -> None:
+    """Block until the server's job queue is idle (the demo data is processed), so a page
+    shows finished results instead of racing the job runner."""
+    deadline = time.monotonic() + timeout_s
+    jobs: Any = None
+    while time.monotonic() < deadline:
+        status, jobs = api_json(pg, server, "/api/v1/jobs?limit=200")
+        assert status == 200, (status, jobs)
+        if not any(j["status"] in ("queued", "processing") for j in jobs):
+            return
+        time.sleep(0.5)
+    raise AssertionError(f"jobs still running after {timeout_s} s: {jobs}")

@@ -6,17 +6,15 @@ from typing import Any
 
 import pytest
 
+from tests.browser.conftest import ENGINEER, _server_has_logins, log_in
 from tests.conftest import Server
 
 pytestmark = pytest.mark.browser
 
 
-def test_dashboard_lists_the_demo_axes_and_draws_a_plotly_chart(
-    server: Server, page_and_outside_requests: tuple[Any, list[str]]
-) -> None:
-    page, outside = page_and_outside_requests
-    errors: list[str] = []
-    page.on("pageerror", lambda exc: errors.append(str(exc)))
+def test_dashboard_lists_the_demo_axes_and_draws_a_plotly_chart(server: Server, page: Any) -> None:
+    """The overview (logged in when the server has logins; the `page` fixture also fails the
+    test on page errors, console errors and requests to other hosts)."""
     page.goto(server.url + "/", wait_until="load", timeout=60_000)
     page.wait_for_selector("body[data-ready='true']", timeout=60_000)
 
@@ -42,8 +40,28 @@ def test_dashboard_lists_the_demo_axes_and_draws_a_plotly_chart(
     assert uploads.count() >= 1
     assert "demo data" in page.locator("#upload-table").inner_text()
     assert "ok" in page.locator("#health").inner_text()
-    assert errors == []
-    assert outside == [], f"the page tried to reach other hosts: {outside}"
+
+
+def test_the_dashboard_asks_for_a_login_and_logs_in(
+    server: Server, page_and_outside_requests: tuple[Any, list[str]]
+) -> None:
+    page, outside = page_and_outside_requests
+    if not _server_has_logins(server.url):
+        pytest.skip("this server has no logins")
+    log_in(page, server)  # makes the engineer (once per server)
+    page.context.clear_cookies()
+    page.goto(server.url + "/#/axis/GEISS/Y1", wait_until="load", timeout=60_000)
+    page.wait_for_selector("body[data-page='login'][data-ready='true']", timeout=60_000)
+    page.get_by_label("Username").fill(ENGINEER[0])
+    page.get_by_label("Password").fill("wrong password, certainly")
+    page.get_by_role("button", name="Log in").click()
+    page.locator("#login-message [role=alert]").wait_for(timeout=30_000)
+    page.get_by_label("Password").fill(ENGINEER[1])
+    page.get_by_role("button", name="Log in").click()
+    # Back on the page that was asked for, as the engineer.
+    page.wait_for_selector("body[data-page='axis'][data-ready='true']", timeout=60_000)
+    assert ENGINEER[0] in page.locator("#user").inner_text()
+    assert outside == []
 
 
 def test_the_offline_guard_catches_outside_requests(
@@ -52,6 +70,9 @@ def test_the_offline_guard_catches_outside_requests(
     """The route filter above can fail: a request to another host is recorded and refused."""
     page, outside = page_and_outside_requests
     page.goto(server.url + "/", wait_until="load", timeout=60_000)
+    # The app's Content-Security-Policy (when it sends one) refuses it inside the page
+    # before any request leaves, so prove the guard from a page without the app's CSP.
+    page.goto("about:blank")
     refused = page.evaluate(
         "fetch('https://cdn.example.invalid/x.js').then(() => false, () => true)"
     )

@@ -6,9 +6,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-import httpx
 import pytest
 
+from tests.browser.conftest import api_json, wait_for_jobs
 from tests.conftest import Server
 
 pytestmark = pytest.mark.browser
@@ -25,6 +25,7 @@ PAGES = {
 
 
 def _open(page: Any, server: Server, hash_: str) -> float:
+    wait_for_jobs(page, server)
     t0 = time.monotonic()
     page.goto(f"{server.url}/{hash_}", wait_until="load", timeout=60_000)
     page.wait_for_selector("body[data-ready='true']", timeout=60_000)
@@ -55,7 +56,7 @@ def test_axis_view_draws_demand_measured_and_model_of_the_demo_trace(
     demand = page.evaluate(
         "() => document.getElementById('trace-chart').data.find(t => t.name.startsWith('demand')).y"
     )
-    api = httpx.get(f"{server.url}/api/v1/uploads/1/trace?max_points=2000", timeout=30).json()
+    _, api = api_json(page, server, "/api/v1/uploads/1/trace?max_points=2000")
     (setpoint,) = [s for s in api["signals"] if s["kind"] == "position_setpoint"]
     assert min(demand) == pytest.approx(1e3 * min(setpoint["v"]), abs=1e-6)
     assert max(demand) == pytest.approx(1e3 * max(setpoint["v"]), abs=1e-6)
@@ -102,8 +103,8 @@ def test_csv_export_is_formula_safe(server: Server, page: Any) -> None:
 
 
 def test_parameter_editor_rerun_changes_the_residual(server: Server, page: Any) -> None:
-    probe = httpx.post(f"{server.url}/api/v1/uploads/1/compare", json={}, timeout=60)
-    if probe.status_code in (404, 405):
+    status, _ = api_json(page, server, "/api/v1/uploads/1/compare", "POST", {})
+    if status in (404, 405):
         pytest.skip("POST /api/v1/uploads/{id}/compare is not in the API yet")
     _open(page, server, "#/params/GEISS/Y1?upload=1")
     page.get_by_label("F_c (N | N m)").fill("450")
@@ -114,11 +115,24 @@ def test_parameter_editor_rerun_changes_the_residual(server: Server, page: Any) 
 
 
 def test_ae_view_shows_the_trend_with_threshold_bands(server: Server, page: Any) -> None:
-    probe = httpx.get(f"{server.url}/api/v1/machines/GEISS/axes/Y1/trends?feature=rms", timeout=30)
-    if probe.status_code == 404:
+    _, uploads = api_json(page, server, "/api/v1/uploads?limit=200")
+    ae = next(u for u in uploads if not u["kind"].endswith("trace") and u["axis"])
+    status, trend = api_json(
+        page, server, f"/api/v1/machines/GEISS/axes/{ae['axis']}/trends?feature=rms"
+    )
+    if status == 404:
         pytest.skip("GET /machines/{m}/axes/{a}/trends is not in the API yet")
-    _open(page, server, "#/ae?upload=2")
-    page.wait_for_selector("#trend-chart .scatterlayer .trace", timeout=30_000)
-    labels = page.locator("#trend-chart .annotation-text").all_inner_texts()
-    assert "baseline" in labels
-    assert {"2x baseline", "3x baseline", "5x baseline"} <= set(labels)
+    _open(page, server, f"#/ae?upload={ae['id']}")
+    page.get_by_label("Direction").select_option("")  # both directions: every point
+    page.wait_for_function(
+        "n => (document.getElementById('trend-chart').data || [{x: []}])[0].x.length === n",
+        arg=len(trend["points"]),
+        timeout=30_000,
+    )
+    labels = page.locator("#trend-chart .annotation-text").all_text_contents()
+    if trend["baseline"] is None:
+        # Honest about it: no made-up bands while no baseline exists.
+        assert any("no baseline established yet" in t for t in labels), labels
+    else:
+        assert "baseline" in labels
+        assert {"2x baseline", "3x baseline", "5x baseline"} <= set(labels)

@@ -6,9 +6,9 @@ from __future__ import annotations
 import time
 from typing import Any
 
-import httpx
 import pytest
 
+from tests.browser.conftest import api_json
 from tests.conftest import Server
 
 pytestmark = pytest.mark.browser
@@ -23,7 +23,7 @@ def test_3d_view_connects_through_the_app_and_the_gantry_moves(server: Server, p
     print(f"viser connected {time.monotonic() - t0:.1f} s after navigation")
 
     # The websocket went to the app's origin, not to viser's own port.
-    state = httpx.get(f"{server.url}/api/v1/viewer", timeout=30).json()
+    _, state = api_json(page, server, "/api/v1/viewer")
     assert state["running"] and state["port"] != int(server.url.rsplit(":", 1)[1])
     assert set(state["gantry_nodes"]) <= set(state["nodes"])
     for node in ("/machine/screw_Y1", "/machine/screw_Y2", "/machine/gantry/screw_X"):
@@ -44,17 +44,15 @@ def test_3d_view_connects_through_the_app_and_the_gantry_moves(server: Server, p
 
     # Pause holds the pose: the clock stops.
     page.get_by_role("button", name="Pause").click()
-    t_paused = httpx.get(f"{server.url}/api/v1/viewer", timeout=30).json()["playback"]["t_s"]
+    t_paused = api_json(page, server, "/api/v1/viewer")[1]["playback"]["t_s"]
     time.sleep(0.5)
-    assert (
-        httpx.get(f"{server.url}/api/v1/viewer", timeout=30).json()["playback"]["t_s"] == t_paused
-    )
+    assert api_json(page, server, "/api/v1/viewer")[1]["playback"]["t_s"] == t_paused
 
     # The load was recorded; the recording is served and listed with its player URL.
-    recs = httpx.get(f"{server.url}/api/v1/viewer/recordings", timeout=30).json()
+    _, recs = api_json(page, server, "/api/v1/viewer/recordings")
     assert recs and recs[0]["player_url"].startswith("/viser/?playbackPath=/api/v1/viewer/")
-    blob = httpx.get(server.url + recs[0]["url"], timeout=30)
-    assert blob.status_code == 200 and len(blob.content) == recs[0]["size_bytes"] > 1000
+    blob = page.request.get(server.url + recs[0]["url"])
+    assert blob.status == 200 and len(blob.body()) == recs[0]["size_bytes"] > 1000
     page.locator("#recordings").get_by_role("button").first.wait_for(timeout=30_000)
 
     # The same client plays the recording with no live socket.

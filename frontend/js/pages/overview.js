@@ -36,16 +36,16 @@ async function renderMachines(root, machines, uploads, alarms) {
       const h = healths[i];
       if (!h) healthMissing = true;
       const last = uploads.find((u) => u.machine === m.name && u.axis === a.name);
-      const active = Array.isArray(alarms) ? alarms.filter((x) => x.machine === m.name && x.axis === a.name && x.state !== "cleared") : null;
+      const active = Array.isArray(alarms) ? alarms.filter((x) => x.machine === m.name && x.axis === a.name && (x.status ?? x.state) !== "cleared") : null;
       return el("tr", { "data-axis": a.name },
         el("th", { scope: "row" }, el("a", { href: urls.axisView(m.name, a.name, last?.kind?.includes("trace") ? last.id : undefined) }, a.name)),
         el("td", {}, a.kind), el("td", {}, a.role),
         el("td", {}, `${a.travel_min} … ${a.travel_max} ${a.travel_unit}`),
         el("td", {}, h ? healthBadge(h.class) : el("span", { class: "muted", title: "health endpoint not available yet" }, "–")),
         el("td", {}, h?.load_factor ? `${num(h.load_factor.value, 3)} ± ${num(h.load_factor.u, 2)}` : "–"),
-        el("td", {}, active === null ? (h?.alarms ? String(h.alarms.length) : "–") : String(active.length)),
-        el("td", {}, h?.life?.consumed_fraction !== undefined ? `${num(100 * h.life.consumed_fraction, 3)} %` : "–"),
-        el("td", {}, h?.life?.rul_h !== undefined && h.life.rul_h !== null ? `${num(h.life.rul_h, 3)} h${h.life.rul_band_h ? ` (${num(h.life.rul_band_h[0], 2)}–${num(h.life.rul_band_h[1], 2)})` : ""}` : "–"),
+        el("td", {}, active === null ? (h?.alarms ? String(h.alarms.length) : "–") : active.length ? el("a", { href: "#/alarms" }, String(active.length)) : "0"),
+        el("td", {}, h?.life?.consumed_fraction != null ? `${num(100 * h.life.consumed_fraction, 3)} %` : "–"),
+        el("td", {}, h?.life?.rul_h != null ? `${num(h.life.rul_h, 3)} h${h.life.rul_band_h ? ` (${num(h.life.rul_band_h[0], 2)}–${num(h.life.rul_band_h[1], 2)})` : ""}` : h?.life?.L_h != null ? el("span", { title: "basic life L_h (ISO 3408-5); no RUL trend yet" }, `L_h ${num(h.life.L_h, 3)} h`) : "–"),
         el("td", {}, last ? el("a", { href: last.kind.includes("trace") ? urls.axisView(m.name, a.name, last.id) : urls.aeView(last.id) }, `#${last.id} ${when(last.recorded_at || last.received_at)}`) : "–"),
         el("td", {}, a.drive));
     });
