@@ -43,7 +43,10 @@ def test_viewer_plays_records_and_frees_its_port(tmp_path: Path) -> None:
 def test_stopping_the_app_frees_the_viser_port(tmp_path: Path) -> None:
     server = start_server(tmp_path / "data", demo=False)
     try:
-        state = httpx.get(server.url + "/api/v1/viewer", timeout=30).json()
+        # Logged in where the server has logins (tests.conftest's Server.client), else plain.
+        client = server.client() if hasattr(server, "client") else httpx.Client(base_url=server.url)
+        with client:
+            state = client.get("/api/v1/viewer", timeout=30).json()
         port = state["port"]
         assert _listening(port)
         assert f"listening on 127.0.0.1:{port}" in server.log()
