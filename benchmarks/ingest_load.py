@@ -217,6 +217,17 @@ def lost_uploads(server: Server, acked: list[tuple[int, str, int]]) -> list[str]
         con.close()
 
 
+def server_error_lines(log: str) -> list[tuple[str, int]]:
+    """The distinct exception lines of the server log, most frequent first."""
+    counts: dict[str, int] = {}
+    for line in log.splitlines():
+        text = line.strip()
+        if text and (text.split(":")[0].endswith(("Error", "Exception")) or " ERROR " in text):
+            text = text[:240]
+            counts[text] = counts.get(text, 0) + 1
+    return sorted(counts.items(), key=lambda kv: -kv[1])
+
+
 def p(values: list[float], q: float) -> float:
     if not values:
         return float("nan")
@@ -286,6 +297,7 @@ def main() -> int:
         finally:
             server.stop()
         lost = lost_uploads(server, stats.acked)
+        server_errors = server_error_lines(server.log())
 
     times = [s for s, _ in stats.uploads]
     ten = [s for s, b in stats.uploads if abs(b / MiB - 10) < 0.5]
@@ -295,6 +307,8 @@ def main() -> int:
     print(f"RSS_MB {rss_series}")
     for e in stats.errors[:10]:
         print("ERROR", e)
+    for line, count in server_errors[:10]:
+        print(f"SERVER_ERROR x{count}: {line}")
     print(
         f"DETAIL uploads={len(times)} MB_per_s={mbytes / wall:.1f} "
         f"p50_upload_s={p(times, 50):.2f} p99_10MB_upload_s={p(ten, 99):.2f} (n={len(ten)}) "

@@ -104,8 +104,12 @@ def run(args: argparse.Namespace) -> int:
                     key=key,
                     progress=ProgressLine(path.name),
                 )
-                if outcome.kind != "retry" or attempt == args.retries:
-                    break
+                if (
+                    outcome.kind != "retry"
+                    or attempt == args.retries
+                    or outcome.status in (401, 403)
+                ):
+                    break  # a refused token is not fixed by waiting: say so at once
                 delay = backoff.delay(attempt, outcome.retry_after_s)
                 print(
                     f"{path}: {outcome.status or 'no answer'}: {outcome.message}; "
