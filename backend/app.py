@@ -10,10 +10,12 @@ from fastapi import APIRouter, FastAPI
 from fastapi.staticfiles import StaticFiles
 
 from backend import __version__, demo, migrations
-from backend.api import errors
+from backend.api import errors, security_headers
+from backend.api.auth import RequireViewer
 from backend.api.routes import (
     ae,
     alarms,
+    auth,
     axes,
     axis_health,
     frontend,
@@ -24,6 +26,7 @@ from backend.api.routes import (
     uploads,
 )
 from backend.api.routes import viewer as viewer_routes
+from backend.auth.ratelimit import RateLimiter
 from backend.db import Database
 from backend.jobs.runner import Handler, JobRunner
 from backend.settings import Settings, get_settings
@@ -71,17 +74,17 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.runner = JobRunner(db, job_handlers(), warm_up=warm_up)
     errors.install(app)
 
+    app.state.login_limiter = RateLimiter(settings.login_rate_per_minute, window_s=60.0)
+    security_headers.install(app)
+
     api = APIRouter(prefix="/api/v1")
+    # Open: liveness and logging in. Uploads declare their roles per route.
     api.include_router(health.router)
-    api.include_router(machines.router)
+    api.include_router(auth.router)
     api.include_router(uploads.router)
-    api.include_router(jobs.router)
-    api.include_router(axes.router)
-    api.include_router(simulate.router)
-    api.include_router(ae.router)
-    api.include_router(axis_health.router)
-    api.include_router(alarms.router)
-    api.include_router(viewer_routes.router)
+    # Everything else needs a viewer at least; mutating routes ask for more themselves.
+    for module in (machines, jobs, axes, simulate, ae, axis_health, alarms, viewer_routes):
+        api.include_router(module.router, dependencies=[RequireViewer])
     app.include_router(api)
     app.include_router(viewer_routes.client_router)
     app.include_router(frontend.router)

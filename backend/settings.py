@@ -43,8 +43,21 @@ class Settings(BaseSettings):
     viewer_enabled: bool = True
     viser_port: int = Field(0, ge=0, le=65535)
 
+    # Sessions: idle timeout, absolute lifetime (chosen: a shift's length).
+    session_idle_minutes: float = Field(30.0, gt=0)
+    session_absolute_hours: float = Field(12.0, gt=0)
+    # Login: attempts per client per minute, failures before a lockout, its length.
+    login_rate_per_minute: int = Field(10, ge=1)
+    login_max_failures: int = Field(5, ge=1)
+    lockout_minutes: float = Field(15.0, gt=0)
+    # Read-only viewer for requests from 127.0.0.1 without a login (the README's first look).
+    local_viewer: bool = False
+
     @model_validator(mode="after")
     def _refuse_unsafe_outside_development(self) -> Settings:
+        if self.environment == "production" and self.local_viewer:
+            # Behind a reverse proxy every request comes from 127.0.0.1.
+            raise ValueError("AXISWATCH_LOCAL_VIEWER is refused in production")
         url = self.resolved_database_url
         if self.environment == "production" and (":memory:" in url or url == "sqlite://"):
             raise ValueError(

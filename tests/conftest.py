@@ -24,12 +24,55 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
+PASSWORD = "correct horse battery staple"
+ROLES = ("admin", "engineer", "viewer")  # one user of each, named like the role
+
+
+def create_users(data_dir: Path) -> None:
+    """The test users, written straight into the data dir's database before the server runs."""
+    from backend import migrations
+    from backend.api.routes.auth import create_user
+    from backend.db import Database
+
+    data_dir.mkdir(parents=True, exist_ok=True)
+    db = Database(f"sqlite:///{data_dir / 'axiswatch.db'}")
+    migrations.upgrade(db.engine)
+    for role in ROLES:
+        create_user(db, role, PASSWORD, role)
+    db.dispose()
+
+
+_SESSIONS: dict[tuple[str, str], tuple[httpx.Cookies, str]] = {}
+
+
+def login(url: str, username: str = "admin", timeout: float = 60.0) -> httpx.Client:
+    """An httpx client with a browser session: the cookie, and the CSRF header it needs.
+
+    One login per server and user for the whole run (the server rate-limits logins).
+    """
+    if (url, username) not in _SESSIONS:
+        response = httpx.post(
+            f"{url}/api/v1/auth/login",
+            timeout=timeout,
+            json={"username": username, "password": PASSWORD},
+        )
+        response.raise_for_status()
+        _SESSIONS[url, username] = (response.cookies, response.json()["csrf_token"])
+    cookies, csrf = _SESSIONS[url, username]
+    return httpx.Client(
+        base_url=url, timeout=timeout, cookies=cookies, headers={"X-CSRF-Token": csrf}
+    )
+
+
 @dataclass
 class Server:
     url: str
     data_dir: Path
     process: subprocess.Popen[bytes]
     log_path: Path
+
+    def client(self, username: str = "admin", timeout: float = 60.0) -> httpx.Client:
+        return login(self.url, username, timeout)
 
     @property
     def db_path(self) -> Path:
@@ -57,7 +100,8 @@ def start_server(
 ) -> Server:
     """Run ``axiswatch serve`` in a child process and wait until /api/v1/health answers."""
     port = free_port()
-    data_dir.mkdir(parents=True, exist_ok=True)
+    if not (data_dir / "axiswatch.db").exists():
+        create_users(data_dir)
     log_path = data_dir.parent / f"server-{port}.log"
     args = [
         sys.executable,
@@ -96,12 +140,17 @@ def start_server(
 @pytest.fixture(scope="session")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
     """The demo server shared by the API and browser tests."""
-    srv = start_server(tmp_path_factory.mktemp("axiswatch") / "data")
+    # Many logins from one address in a test run; the limit itself is tested separately.
+    srv = start_server(
+        tmp_path_factory.mktemp("axiswatch") / "data",
+        env={"AXISWATCH_LOGIN_RATE_PER_MINUTE": "10000"},
+    )
     yield srv
     srv.stop()
 
 
 @pytest.fixture()
 def client(server: Server) -> Iterator[httpx.Client]:
-    with httpx.Client(base_url=server.url, timeout=60) as c:
+    """Logged in as admin (every role's routes)."""
+    with server.client() as c:
         yield c

@@ -21,6 +21,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--demo", action="store_true", help="create the GEISS demo machine with labelled demo data"
     )
+    p.add_argument(
+        "--local-viewer",
+        action="store_true",
+        help="let requests from 127.0.0.1 read without a login (a read-only viewer, for a "
+        "first look; refused in production)",
+    )
     p.set_defaults(func=run)
 
 
@@ -32,7 +38,11 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         settings = get_settings(
-            host=args.host, port=args.port, data_dir=args.data_dir, demo=args.demo or None
+            host=args.host,
+            port=args.port,
+            data_dir=args.data_dir,
+            demo=args.demo or None,
+            local_viewer=args.local_viewer or None,
         )
     except ValueError as exc:
         print(f"axiswatch serve: invalid settings: {exc}", file=sys.stderr)

@@ -14,6 +14,7 @@ import math
 from typing import Any
 
 import numpy as np
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.jobs.runner import JobContext
@@ -45,19 +46,35 @@ def record_threshold(row: AERecordRow, x: np.ndarray, given: float | None) -> fl
     return AUTO_THRESHOLD_FACTOR * floor
 
 
+def envelope_points(n_records: int) -> int:
+    """Envelope samples kept per record: 4000, fewer for big captures so that one capture's
+    stored envelopes stay under ~500 000 points (4 MB as float32 t and v): the blob is
+    written in one piece, and its copies must not weigh on the server."""
+    return max(256, min(4000, 500_000 // max(n_records, 1)))
+
+
 def run_features_job(ctx: JobContext) -> None:
-    """Job handler ``ae_features``: every record's features, hits and reduced envelope."""
+    """Job handler ``ae_features``: every record's features, hits and reduced envelope.
+
+    Records are loaded one at a time (a capture of thousands of records never sits in
+    memory whole); the stored envelopes are float32 and bounded by :func:`envelope_points`.
+    """
     with ctx.db.read() as session:
         upload = session.get_one(Upload, ctx.upload_id)
         job = session.get_one(Job, ctx.job_id)
         given = job.args.get("threshold_v") if job.args else None
-        rows = list(ae_store.record_rows(session, ctx.upload_id))
-        direction = upload.direction
-        feed = upload.feed_m_s
         band = instrument_band(upload.kind)
+        ids = session.scalars(
+            select(AERecordRow.id)
+            .where(AERecordRow.upload_id == ctx.upload_id)
+            .order_by(AERecordRow.index)
+        ).all()
+    keep = envelope_points(len(ids))
     records: list[dict[str, Any]] = []
     envelopes: dict[str, np.ndarray] = {}
-    for k, row in enumerate(rows):
+    for k, record_id in enumerate(ids):
+        with ctx.db.read() as session:
+            row = session.get_one(AERecordRow, record_id)
         x = ae_store.samples(row)
         threshold = record_threshold(row, x, given)
         f = ae.compute_features(
@@ -66,13 +83,10 @@ def run_features_job(ctx: JobContext) -> None:
         records.append(_record_payload(row, f))
         if f.envelope is not None:
             t = np.arange(f.envelope.size) * (f.envelope_step / row.sample_rate_hz)
-            t_env, v_env = minmax(t, np.asarray(f.envelope, dtype=np.float64), ENVELOPE_POINTS)
-            envelopes[f"{k}.t"], envelopes[f"{k}.v"] = t_env, v_env
-            if direction and feed:
-                envelopes[f"{k}.x"] = ae.nut_position(
-                    t_env, x_start_m=0.0, direction=1 if direction == "+" else -1, feed_m_s=feed
-                )
-        ctx.progress((k + 1) / len(rows), f"record {k + 1} of {len(rows)}")
+            t_env, v_env = minmax(t, np.asarray(f.envelope), keep)
+            envelopes[f"{k}.t"] = t_env.astype(np.float32)
+            envelopes[f"{k}.v"] = v_env.astype(np.float32)
+        ctx.progress((k + 1) / len(ids), f"record {k + 1} of {len(ids)}")
     payload = {"units": _units(), "records": records}
     buf = io.BytesIO()
     np.savez_compressed(buf, **envelopes)  # type: ignore[arg-type]
@@ -136,14 +150,16 @@ def _units() -> dict[str, str]:
 
 
 def get_record(session: Session, upload_id: int, index: int) -> AERecordRow:
-    rows = ae_store.record_rows(session, upload_id)
-    if not rows:
+    """One record of an upload (only its samples are loaded)."""
+    row = session.scalar(
+        select(AERecordRow).where(AERecordRow.upload_id == upload_id, AERecordRow.index == index)
+    )
+    if row is not None:
+        return row
+    n = session.scalar(select(func.count()).where(AERecordRow.upload_id == upload_id)) or 0
+    if n == 0:
         raise LookupError(f"upload {upload_id} holds no AE records")
-    if not 0 <= index < len(rows):
-        raise LookupError(
-            f"record {index} out of range: upload {upload_id} has records 0..{len(rows) - 1}"
-        )
-    return rows[index]
+    raise LookupError(f"record {index} out of range: upload {upload_id} has records 0..{n - 1}")
 
 
 def waveform(row: AERecordRow, max_points: int, kind: str) -> dict[str, Any]:

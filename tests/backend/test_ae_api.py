@@ -34,7 +34,7 @@ def post(client: httpx.Client, path, **fields: str) -> httpx.Response:
 
 @pytest.fixture(scope="module")
 def tiepie(server: Server) -> dict:
-    with httpx.Client(base_url=server.url, timeout=60) as c:
+    with server.client() as c:
         response = post(c, TIEPIE, direction="+", feed_mm_min="10000")
         assert response.status_code in (200, 201), response.text
         return wait_done(c, response.json()["id"])

@@ -42,7 +42,7 @@ def upload(client: httpx.Client, content: bytes, when: str, feed: int = 10000) -
 @pytest.fixture(scope="module")
 def z_history(server) -> dict:
     """Three healthy Z records make the baseline; then five at ~6x (high wear)."""
-    with httpx.Client(base_url=server.url, timeout=60) as c:
+    with server.client() as c:
         healthy = [upload(c, capture_csv(0.004, s), f"2026-03-0{s}T08:00:00Z") for s in (1, 2, 3)]
         base = c.post("/api/v1/machines/GEISS/axes/Z/baselines", json={"upload_ids": healthy})
         assert base.status_code == 201, base.text

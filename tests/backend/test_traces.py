@@ -23,7 +23,7 @@ def post_trace(
 
 @pytest.fixture(scope="module")
 def sample_upload(server: Server) -> dict:
-    with httpx.Client(base_url=server.url, timeout=60) as c:
+    with server.client() as c:
         response = post_trace(
             c, SAMPLE.read_bytes(), "synthetic_Y1_trapezoid.xml", direction="+", feed_mm_min="10000"
         )

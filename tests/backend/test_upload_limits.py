@@ -7,10 +7,10 @@ import sqlite3
 from collections.abc import Iterator
 from pathlib import Path
 
-import httpx
 import numpy as np
 import pytest
 
+from tests.backend.test_ae_api import wait_done
 from tests.conftest import Server, start_server
 
 LIMIT = 4 * 1024 * 1024
@@ -50,7 +50,7 @@ def test_leftover_spool_files_are_swept_at_start(small_server: Server) -> None:
 
 def test_oversize_declared_body_is_413_before_reading(small_server: Server, tmp_path: Path) -> None:
     big = npy_file(tmp_path / "big.npy", LIMIT // 4 + 1000)
-    with httpx.Client(base_url=small_server.url, timeout=60) as c, big.open("rb") as f:
+    with small_server.client() as c, big.open("rb") as f:
         response = c.post(
             "/api/v1/uploads", data={"machine": "GEISS"}, files={"file": ("big.npy", f)}
         )
@@ -73,7 +73,7 @@ def test_oversize_chunked_body_is_413(small_server: Server, tmp_path: Path) -> N
             yield big[i : i + 65536]
         yield f"\r\n--{boundary}--\r\n".encode()
 
-    with httpx.Client(base_url=small_server.url, timeout=60) as c:
+    with small_server.client() as c:
         response = c.post(
             "/api/v1/uploads",
             content=body(),
@@ -93,26 +93,38 @@ def _kib(status: str, key: str) -> int:
     raise KeyError(key)
 
 
-def test_large_upload_keeps_server_memory_flat(server: Server, tmp_path: Path) -> None:
-    """A 96 MiB AE capture of 768 records: the body is spooled, the records go from the
-    parser's child process to the database one at a time through a samples file."""
-    size_mib = 96
-    big = npy_file(tmp_path / "big.npy", size_mib * 1024 * 1024 // 4, channels=768)
-    status = Path(f"/proc/{server.process.pid}/status")
-    rss_before = _kib(status.read_text(), "VmRSS")
-    with httpx.Client(base_url=server.url, timeout=120) as c, big.open("rb") as f:
+def _upload_capture(server: Server, path: Path) -> dict:
+    with server.client(timeout=300) as c, path.open("rb") as f:
         response = c.post(
             "/api/v1/uploads",
             data={"machine": "GEISS", "axis": "X", "sample_rate_hz": "1000000"},
-            files={"file": ("big.npy", f)},
+            files={"file": (path.name, f)},
         )
-    assert response.status_code == 201, response.text
-    peak = _kib(status.read_text(), "VmHWM")
-    growth_mib = (peak - rss_before) / 1024
-    # Holding the body or the parsed samples in memory even once would add ~96 MiB.
+        assert response.status_code == 201, response.text
+        done = wait_done(c, response.json()["id"], timeout_s=300)
+    assert done["status"] == "done", done
+    return done
+
+
+def test_large_upload_keeps_server_memory_flat(server: Server, tmp_path: Path) -> None:
+    """A 96 MiB AE capture of 768 records: the body is spooled, the records go from the
+    parser's child process to the database one at a time through a samples file, and the
+    features job reads them back one at a time.
+
+    A small capture first pays the one-time costs (FFT plans, thread pools, allocator
+    arenas: ~65 MiB whatever the size); then the peak is reset (``clear_refs`` 5) and the
+    big capture, parsed, stored and processed, must not raise it by more than 40 MiB.
+    """
+    _upload_capture(server, npy_file(tmp_path / "warm.npy", 2 * 1024 * 1024, channels=64))
+    size_mib = 96
+    big = npy_file(tmp_path / "big.npy", size_mib * 1024 * 1024 // 4, channels=768)
+    pid = server.process.pid
+    Path(f"/proc/{pid}/clear_refs").write_text("5")  # VmHWM := current RSS
+    status = Path(f"/proc/{pid}/status")
+    before = _kib(status.read_text(), "VmHWM")
+    done = _upload_capture(server, big)
+    growth_mib = (_kib(status.read_text(), "VmHWM") - before) / 1024
     print(f"server peak memory growth {growth_mib:.0f} MiB for a {size_mib} MiB upload")
-    assert growth_mib < 40, (
-        f"server peak memory grew {growth_mib:.0f} MiB for a {size_mib} MiB upload"
-    )
-    digest = hashlib.sha256(big.read_bytes()).hexdigest()
-    assert response.json()["sha256"] == digest
+    # Holding the body or the parsed samples in memory even once would add ~96 MiB.
+    assert growth_mib < 40, f"peak memory grew {growth_mib:.0f} MiB for {size_mib} MiB"
+    assert done["sha256"] == hashlib.sha256(big.read_bytes()).hexdigest()

@@ -12,6 +12,7 @@ from backend.api.deps import ReadSessionDep
 from backend.models import Upload
 from backend.services import ae_features
 from backend.services.comparison import get_result
+from sim_core import ae
 
 router = APIRouter(prefix="/uploads", tags=["acoustic emission"])
 
@@ -76,15 +77,22 @@ def ae_position(upload_id: int, session: ReadSessionDep, record: RecordQ = 0) ->
     with np.load(io.BytesIO(result.data), allow_pickle=False) as npz:
         if f"{record}.t" not in npz.files:
             raise HTTPException(404, f"record {record} not found in upload {upload_id}")
-        if f"{record}.x" not in npz.files:
+        if not (upload.direction and upload.feed_m_s):
             raise HTTPException(
                 404, f"upload {upload_id} has no direction/feed: the nut position is unknown"
             )
+        t = npz[f"{record}.t"].astype(np.float64)
+        x_m = ae.nut_position(
+            t,
+            x_start_m=0.0,
+            direction=1 if upload.direction == "+" else -1,
+            feed_m_s=upload.feed_m_s,
+        )
         return {
             "record": record,
             "direction": upload.direction,
             "feed_mm_min": upload.feed_m_s * 60e3 if upload.feed_m_s else None,
-            "x_m": npz[f"{record}.x"].tolist(),
-            "t": npz[f"{record}.t"].tolist(),
+            "x_m": x_m.tolist(),
+            "t": t.tolist(),
             "envelope": npz[f"{record}.v"].tolist(),
         }

@@ -7,6 +7,7 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, HTTPException, Query
 from sqlalchemy import select
 
+from backend.api.auth import RequireEngineer
 from backend.api.deps import DatabaseDep, ReadSessionDep
 from backend.api.routes.axis_health import alarm_view
 from backend.models import Alarm, Axis, Machine, utcnow
@@ -64,12 +65,12 @@ def _change(db: Any, alarm_id: int, status: str, by: str | None) -> dict[str, An
         return get_alarm(alarm_id, session)
 
 
-@router.post("/alarms/{alarm_id}/ack")
+@router.post("/alarms/{alarm_id}/ack", dependencies=[RequireEngineer])
 def acknowledge(alarm_id: int, db: DatabaseDep) -> dict[str, Any]:
     return _change(db, alarm_id, "acknowledged", None)
 
 
-@router.post("/alarms/{alarm_id}/clear")
+@router.post("/alarms/{alarm_id}/clear", dependencies=[RequireEngineer])
 def clear(alarm_id: int, db: DatabaseDep) -> dict[str, Any]:
     return _change(db, alarm_id, "cleared", None)
 

@@ -10,6 +10,7 @@ from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
 from sqlalchemy import select
 
+from backend.api.auth import RequireEngineer
 from backend.api.deps import DatabaseDep, ReadSessionDep
 from backend.models import Axis, Job, Machine, ParameterSet, Upload
 from backend.services import models
@@ -58,7 +59,7 @@ def _axis(session: Any, machine: str, axis: str) -> Axis:
     return found
 
 
-@router.post("/{machine}/{axis}/calibrate", status_code=202)
+@router.post("/{machine}/{axis}/calibrate", status_code=202, dependencies=[RequireEngineer])
 def calibrate(
     machine: str, axis: str, body: CalibrateIn, request: Request, db: DatabaseDep
 ) -> JSONResponse:

@@ -10,6 +10,7 @@ from pydantic import BaseModel, Field
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from backend.api.auth import RequireEngineer
 from backend.api.deps import DatabaseDep, ReadSessionDep
 from backend.models import Alarm, AlarmRules, Axis, Baseline, Machine, SensorCheck, Upload, utcnow
 from backend.services import alarms, baselines, health, life
@@ -175,7 +176,7 @@ def list_baselines(machine: str, axis: str, session: ReadSessionDep) -> list[dic
     return [baseline_view(b) for b in rows]
 
 
-@router.post("/baselines", status_code=201)
+@router.post("/baselines", status_code=201, dependencies=[RequireEngineer])
 def create_baseline(machine: str, axis: str, body: BaselineIn, db: DatabaseDep) -> dict[str, Any]:
     """A baseline from chosen healthy AE uploads; every AE upload of the axis is re-assessed."""
     with db.write() as session:
@@ -189,7 +190,7 @@ def create_baseline(machine: str, axis: str, body: BaselineIn, db: DatabaseDep) 
     return view
 
 
-@router.delete("/baselines/{baseline_id}")
+@router.delete("/baselines/{baseline_id}", dependencies=[RequireEngineer])
 def retire_baseline(machine: str, axis: str, baseline_id: int, db: DatabaseDep) -> dict[str, Any]:
     """Retire a baseline (kept for provenance, no longer matched)."""
     with db.write() as session:
@@ -216,7 +217,7 @@ def get_rules(machine: str, axis: str, session: ReadSessionDep) -> dict[str, Any
     return alarms.rules_for(session, _axis(session, machine, axis).id)
 
 
-@router.put("/alarm-rules")
+@router.put("/alarm-rules", dependencies=[RequireEngineer])
 def put_rules(
     machine: str, axis: str, body: dict[str, dict[str, Any]], db: DatabaseDep
 ) -> dict[str, Any]:
@@ -249,7 +250,7 @@ class SensorCheckIn(BaseModel):
     recorded_at: datetime | None = None
 
 
-@router.post("/sensor-checks", status_code=201)
+@router.post("/sensor-checks", status_code=201, dependencies=[RequireEngineer])
 def add_sensor_check(
     machine: str, axis: str, body: SensorCheckIn, db: DatabaseDep
 ) -> dict[str, Any]:

@@ -6,12 +6,13 @@ from collections.abc import Iterator
 from typing import Annotated, Any
 from urllib.parse import quote
 
-from fastapi import APIRouter, HTTPException, Query, Request
+from fastapi import APIRouter, Depends, HTTPException, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, StreamingResponse
 from sqlalchemy import select
 from sqlalchemy.orm import Session, joinedload
 
+from backend.api.auth import RequireEngineer, RequireViewer, require_uploader
 from backend.api.deps import DatabaseDep, ReadSessionDep, SettingsDep
 from backend.api.schemas import (
     JobOut,
@@ -58,6 +59,7 @@ _MULTIPART_DOC: dict[str, Any] = {
 @router.post(
     "",
     status_code=201,
+    dependencies=[Depends(require_uploader)],
     response_model=UploadCreated,
     openapi_extra=_MULTIPART_DOC,
     responses={200: {"model": UploadCreated, "description": "same content stored before"}},
@@ -79,6 +81,11 @@ async def create_upload(request: Request, db: DatabaseDep, settings: SettingsDep
         if spooled.file is None:
             raise service.UploadError(422, "multipart part 'file' is required", "file")
         meta = service.parse_meta(spooled.fields)
+        principal = request.state.principal
+        if not principal.may_upload_to(meta.machine):
+            raise service.UploadError(
+                403, f"this token may not upload to machine {meta.machine!r}", "machine"
+            )
         upload_id, created = await run_in_threadpool(
             service.store,
             db,
@@ -104,7 +111,7 @@ def _created_response(db: Database, upload_id: int, *, created: bool) -> JSONRes
     return JSONResponse(body.model_dump(), status_code=201 if created else 200)
 
 
-@router.get("", response_model=list[UploadOut])
+@router.get("", response_model=list[UploadOut], dependencies=[RequireViewer])
 def list_uploads(
     session: ReadSessionDep,
     machine: str | None = None,
@@ -122,7 +129,7 @@ def list_uploads(
     return [UploadOut.of(u) for u in session.scalars(query)]
 
 
-@router.get("/{upload_id}", response_model=UploadDetail)
+@router.get("/{upload_id}", response_model=UploadDetail, dependencies=[RequireViewer])
 def get_upload(upload_id: int, session: ReadSessionDep) -> UploadDetail:
     """An upload with its processing jobs (status, progress, error) and parsed signals."""
     upload = _get(session, upload_id)
@@ -134,7 +141,7 @@ def get_upload(upload_id: int, session: ReadSessionDep) -> UploadDetail:
     )
 
 
-@router.post("/{upload_id}/retry", response_model=UploadDetail)
+@router.post("/{upload_id}/retry", response_model=UploadDetail, dependencies=[RequireEngineer])
 def retry_upload(upload_id: int, request: Request, db: DatabaseDep) -> UploadDetail:
     """Queue the failed jobs of an upload again."""
     with db.read() as session:
@@ -146,7 +153,7 @@ def retry_upload(upload_id: int, request: Request, db: DatabaseDep) -> UploadDet
         return get_upload(upload_id, session)
 
 
-@router.get("/{upload_id}/trace", response_model=TraceOut)
+@router.get("/{upload_id}/trace", response_model=TraceOut, dependencies=[RequireViewer])
 def get_trace(
     upload_id: int,
     session: ReadSessionDep,
@@ -185,7 +192,7 @@ def get_trace(
     return TraceOut(upload_id=upload_id, max_points=max_points, signals=out)
 
 
-@router.get("/{upload_id}/content", response_class=StreamingResponse)
+@router.get("/{upload_id}/content", response_class=StreamingResponse, dependencies=[RequireViewer])
 def download_upload(upload_id: int, db: DatabaseDep) -> StreamingResponse:
     """The stored bytes exactly as received."""
     with db.read() as session:
@@ -229,7 +236,7 @@ def _signal_out(row: Signal) -> SignalOut:
     )
 
 
-@router.get("/{upload_id}/comparison")
+@router.get("/{upload_id}/comparison", dependencies=[RequireViewer])
 def get_comparison(
     upload_id: int,
     session: ReadSessionDep,

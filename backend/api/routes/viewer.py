@@ -5,11 +5,12 @@ URL (``/viser``), which is piped to viser's own server on 127.0.0.1, passing the
 ``viser-v<version>`` subprotocol through on both sides (viser refuses a connection without it).
 """
 
-from __future__ import annotations
-
 import asyncio
+import base64
 import contextlib
+import hashlib
 import logging
+import re
 from functools import cache
 from importlib import resources
 from typing import Annotated, Any, Literal
@@ -18,6 +19,8 @@ from fastapi import APIRouter, Depends, HTTPException, Request, WebSocket, WebSo
 from fastapi.responses import FileResponse, RedirectResponse, Response
 from pydantic import BaseModel, Field
 
+from backend.api import security_headers
+from backend.api.auth import authenticate
 from backend.api.deps import DatabaseDep
 from backend.models import Upload
 from backend.services import signals
@@ -51,10 +54,39 @@ def viser_redirect() -> RedirectResponse:
     return RedirectResponse("/viser/")
 
 
+# viser's one inline script unpacks the client and runs it as a second inline script, whose
+# SHA-256 cannot be read from index.html: pinned per viser version. After an upgrade the 3D
+# browser test fails and Chromium's console names the hash it wants ("a hash ('sha256-...')").
+RUNTIME_SCRIPT_HASHES = {"1.1.1": ("sha256-o/BTEGoB4UnTxqb+3RxwUFQZkWXpqUxouHkbDNrAkqE=",)}
+
+
+@cache
+def _client_csp() -> str:
+    """The dashboard's CSP plus the SHA-256 of each inline script of viser's client."""
+    import viser
+
+    html = _client_html().decode("utf-8")
+    digests = [
+        "sha256-" + base64.b64encode(hashlib.sha256(body.encode()).digest()).decode()
+        for body in re.findall(r"<script[^>]*>(.*?)</script>", html, flags=re.S)
+    ]
+    digests += RUNTIME_SCRIPT_HASHES.get(viser.__version__, ())
+    hashes = " ".join(f"'{d}'" for d in digests)
+    # The client fetches its own inlined assets (wasm, environment map) from data: URLs.
+    return security_headers.CSP.replace(
+        "script-src 'self' 'unsafe-eval'",
+        f"script-src 'self' 'unsafe-eval' 'wasm-unsafe-eval' blob: {hashes}",
+    ).replace("connect-src 'self'", "connect-src 'self' data: blob:")
+
+
 @client_router.get("/viser/")
 def viser_client() -> Response:
     """viser's client, one file with its assets inlined (no outside request)."""
-    return Response(_client_html(), media_type="text/html", headers={"Cache-Control": "no-cache"})
+    return Response(
+        _client_html(),
+        media_type="text/html",
+        headers={"Cache-Control": "no-cache", "Content-Security-Policy": _client_csp()},
+    )
 
 
 @client_router.websocket("/viser")
@@ -62,6 +94,9 @@ async def viser_socket(websocket: WebSocket) -> None:
     """Pipe frames both ways between the browser and viser's own websocket."""
     import websockets
 
+    if authenticate(websocket) is None:  # the scene shows the machine: viewers only
+        await websocket.close(code=1008, reason="log in to see the 3D view")
+        return
     viewer: Viewer | None = getattr(websocket.app.state, "viewer", None)
     if viewer is None or viewer.port is None:
         await websocket.close(code=1013, reason="the 3D viewer is not running")

@@ -1,0 +1,206 @@
+"""Log in and out (browser sessions), who am I; users and API tokens (admin)."""
+
+from __future__ import annotations
+
+import math
+from datetime import timedelta
+from typing import Any
+
+from fastapi import APIRouter, HTTPException, Request, Response
+from fastapi.responses import JSONResponse
+from pydantic import BaseModel, Field
+from sqlalchemy import select
+
+from backend.api.auth import SESSION_COOKIE, Admin, authenticate
+from backend.api.deps import DatabaseDep, SettingsDep
+from backend.auth import credentials, passwords
+from backend.auth.roles import TOKEN_ROLES, USER_ROLES
+from backend.models import ApiToken, User, UserSession, utcnow
+
+router = APIRouter(tags=["auth"])
+GENERIC = "invalid username or password"
+
+
+class LoginIn(BaseModel):
+    username: str = Field(min_length=1, max_length=64)
+    password: str = Field(min_length=1, max_length=1024)
+
+
+@router.post("/auth/login")
+def login(body: LoginIn, request: Request, db: DatabaseDep, settings: SettingsDep) -> Response:
+    """Start a browser session: an HttpOnly, SameSite=Strict cookie (Secure over TLS) and
+    the CSRF token to send as ``X-CSRF-Token`` on state-changing requests."""
+    client = request.client.host if request.client else "?"
+    wait = request.app.state.login_limiter.hit(client)
+    if wait is not None:
+        raise HTTPException(
+            429,
+            f"too many login attempts; try again in {math.ceil(wait)} s",
+            headers={"Retry-After": str(math.ceil(wait))},
+        )
+    with db.write() as session:
+        user = session.scalar(select(User).where(User.username == body.username))
+        now = utcnow()
+        if user is not None and user.locked_until is not None and user.locked_until > now:
+            raise HTTPException(
+                423,
+                f"account locked after repeated failed logins until "
+                f"{user.locked_until.isoformat(timespec='seconds')}",
+            )
+        ok = passwords.verify_password(user.password_hash if user else None, body.password)
+        if user is None or not ok or user.disabled:
+            if user is not None:
+                user.failed_logins += 1
+                if user.failed_logins >= settings.login_max_failures:
+                    user.locked_until = now + timedelta(minutes=settings.lockout_minutes)
+                    user.failed_logins = 0
+            failed = True
+        else:
+            failed = False
+            user.failed_logins = 0
+            absolute = timedelta(hours=settings.session_absolute_hours)
+            cookie, csrf = credentials.new_session(session, user, absolute=absolute)
+            name, role = user.username, user.role
+    if failed:  # committed above: the failure count survives the 401
+        raise HTTPException(401, GENERIC)
+    response = JSONResponse({"username": name, "role": role, "csrf_token": csrf})
+    response.set_cookie(
+        SESSION_COOKIE,
+        cookie,
+        max_age=int(absolute.total_seconds()),
+        httponly=True,
+        samesite="strict",
+        secure=request.url.scheme == "https",
+        path="/",
+    )
+    return response
+
+
+@router.post("/auth/logout")
+def logout(request: Request, db: DatabaseDep) -> Response:
+    cookie = request.cookies.get(SESSION_COOKIE)
+    if cookie:
+        with db.write() as session:
+            row = session.scalar(
+                select(UserSession).where(UserSession.token_hash == credentials.digest(cookie))
+            )
+            if row is not None:
+                session.delete(row)
+    response = JSONResponse({"logged_out": True})
+    response.delete_cookie(SESSION_COOKIE, path="/")
+    return response
+
+
+@router.get("/auth/me")
+def me(request: Request) -> dict[str, Any]:
+    """The caller (401 without credentials); a session also gets its CSRF token back."""
+    principal = authenticate(request)
+    if principal is None:
+        raise HTTPException(401, "not logged in")
+    return {
+        "name": principal.name,
+        "role": principal.role,
+        "kind": principal.kind,
+        "machines": list(principal.machines) if principal.machines else None,
+        "csrf_token": principal.csrf,
+    }
+
+
+class UserIn(BaseModel):
+    username: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9._@-]+$")
+    password: str = Field(min_length=passwords.MIN_LENGTH, max_length=1024)
+    role: str = Field(pattern="^(viewer|engineer|admin)$")
+
+
+def create_user(db: Any, username: str, password: str, role: str) -> dict[str, Any]:
+    if role not in USER_ROLES:
+        raise ValueError(f"role must be one of {', '.join(USER_ROLES)}")
+    with db.write() as session:
+        if session.scalar(select(User).where(User.username == username)) is not None:
+            raise ValueError(f"user {username!r} exists already")
+        user = User(username=username, password_hash=passwords.hash_password(password), role=role)
+        session.add(user)
+        session.flush()
+        return {"id": user.id, "username": user.username, "role": user.role}
+
+
+@router.get("/users")
+def list_users(_: Admin, db: DatabaseDep) -> list[dict[str, Any]]:
+    with db.read() as session:
+        return [
+            {
+                "id": u.id,
+                "username": u.username,
+                "role": u.role,
+                "disabled": u.disabled,
+                "created_at": u.created_at,
+            }
+            for u in session.scalars(select(User))
+        ]
+
+
+@router.post("/users", status_code=201)
+def add_user(body: UserIn, _: Admin, db: DatabaseDep) -> dict[str, Any]:
+    try:
+        return create_user(db, body.username, body.password, body.role)
+    except ValueError as exc:
+        raise HTTPException(409 if "exists" in str(exc) else 422, str(exc)) from exc
+
+
+class TokenIn(BaseModel):
+    role: str = Field("uploader", pattern="^(uploader|viewer|engineer|admin)$")
+    machines: list[str] = Field(default_factory=list, description="scope (uploader); [] = all")
+    name: str = Field("", max_length=128)
+    expires_days: float | None = Field(365.0, gt=0, description="null: never")
+
+
+def create_token(
+    db: Any, role: str, machines: list[str], name: str, expires_days: float | None
+) -> tuple[dict[str, Any], str]:
+    if role not in TOKEN_ROLES:
+        raise ValueError(f"role must be one of {', '.join(TOKEN_ROLES)}")
+    expires = None if expires_days is None else utcnow() + timedelta(days=expires_days)
+    with db.write() as session:
+        row, token = credentials.new_token(
+            session, role=role, machines=machines, name=name, expires_at=expires
+        )
+        return token_view(row), token
+
+
+def token_view(t: ApiToken) -> dict[str, Any]:
+    return {
+        "id": t.id,
+        "name": t.name,
+        "prefix": t.prefix,
+        "role": t.role,
+        "machines": t.machines,
+        "created_at": t.created_at,
+        "expires_at": t.expires_at,
+        "revoked_at": t.revoked_at,
+        "last_used_at": t.last_used_at,
+    }
+
+
+@router.get("/tokens")
+def list_tokens(_: Admin, db: DatabaseDep) -> list[dict[str, Any]]:
+    with db.read() as session:
+        return [token_view(t) for t in session.scalars(select(ApiToken).order_by(ApiToken.id))]
+
+
+@router.post("/tokens", status_code=201)
+def add_token(body: TokenIn, _: Admin, db: DatabaseDep) -> dict[str, Any]:
+    """A new token; the response is the only time the token itself is shown."""
+    view, token = create_token(db, body.role, body.machines, body.name, body.expires_days)
+    return {**view, "token": token}
+
+
+@router.delete("/tokens/{token_id}")
+def revoke_token(token_id: int, _: Admin, db: DatabaseDep) -> dict[str, Any]:
+    with db.write() as session:
+        row = session.get(ApiToken, token_id)
+        if row is None:
+            raise HTTPException(404, f"token {token_id} not found")
+        if row.revoked_at is None:
+            row.revoked_at = utcnow()
+        session.flush()
+        return token_view(row)

@@ -1,0 +1,1 @@
+"""Authentication and roles: users (Argon2id), browser sessions, machine API tokens."""
