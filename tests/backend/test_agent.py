@@ -12,7 +12,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from backend.agent import Agent, AgentConfig, Backoff, Queue, send_file
+from backend.agent import Agent, AgentConfig, Backoff, Queue, read_token, send_file
 from tests.backend.agent_support import make_token_file, npy_bytes, upload_rows
 from tests.conftest import Server, start_server
 
@@ -206,11 +206,51 @@ def test_a_crash_between_send_and_bookkeeping_does_not_store_twice(
         agent.scan_once(now=0.0)
         agent.scan_once(now=10.0)  # settled: queued, not sent
         [entry] = queue.due()
-        first = send_file(client, agent_server.url, path, entry.fields, token="x", key=entry.key)
+        first = send_file(
+            client, agent_server.url, path, entry.fields, token=read_token(token), key=entry.key
+        )
         assert first.kind == "stored" and first.created
         run_once(agent)  # "after the restart": the entry is still pending
         agent.close()
         [entry] = queue.entries()
     assert entry.state == "stored" and entry.status == 200
     assert entry.upload_id == first.upload_id
+    assert shas(agent_server).count(hashlib.sha256(content).hexdigest()) == 1
+
+
+def test_a_refused_token_keeps_files_queued_until_the_token_file_is_fixed(
+    agent_server: Server, setup: tuple[Path, Path, Path], caplog: pytest.LogCaptureFixture
+) -> None:
+    """401/403 is the operator's to fix, not the file's fault: nothing is dropped, and a
+    corrected token file is picked up without a restart."""
+    from tests.backend.agent_support import token_command_exists
+
+    if not token_command_exists():
+        pytest.skip("the server has no authentication yet")
+    watch, state, token = setup
+    good = token.read_text()
+    token.write_text("not-a-valid-token-at-all\n")
+    content = npy_bytes(seed=9006)
+    (watch / "Y1_token.npy").write_bytes(content)
+    agent, client, queue = make_agent(agent_server.url, token, watch, state)
+    stop = threading.Event()
+    thread = threading.Thread(target=agent.run, args=(stop,))
+    with caplog.at_level(logging.INFO, logger="axiswatch.agent"):
+        thread.start()
+        try:
+            deadline = time.monotonic() + 20
+            while time.monotonic() < deadline and len(client.sent) < 2:
+                time.sleep(0.05)
+            assert queue.counts() == {"pending": 1}
+            assert "401" in caplog.text
+            token.write_text(good)
+            deadline = time.monotonic() + 20
+            while time.monotonic() < deadline and queue.counts() != {"stored": 1}:
+                time.sleep(0.05)
+        finally:
+            stop.set()
+            thread.join()
+            agent.close()
+    with queue:
+        assert queue.counts() == {"stored": 1}
     assert shas(agent_server).count(hashlib.sha256(content).hexdigest()) == 1

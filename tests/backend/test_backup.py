@@ -23,6 +23,8 @@ def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Server, str
     tmp = tmp_path_factory.mktemp("backup")
     server = start_server(tmp / "data")
     token = read_token(make_token_file(server.data_dir, tmp / "token"))
+    # Made before the backup, so it is in the restored database too.
+    make_token_file(server.data_dir, tmp / "viewer-token", machine=None, role="viewer")
     yield server, token
     server.stop()
 
@@ -40,6 +42,7 @@ def test_online_backup_under_writes_restores_and_verifies(
     live: tuple[Server, str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     server, token = live
+    viewer = read_token(server.data_dir.parent / "viewer-token")
     with httpx.Client(timeout=30) as client:
         for seed in range(3):
             assert post(client, server, token, 500 + seed).status_code == 201
@@ -80,11 +83,10 @@ def test_online_backup_under_writes_restores_and_verifies(
         upload_id, sha, _ = upload_rows(restored / "axiswatch.db")[-1]
         response = httpx.get(
             f"{again.url}/api/v1/uploads/{upload_id}/content",
-            headers={"Authorization": f"Bearer {token}"},
+            headers={"Authorization": f"Bearer {viewer}"},  # a token restored with the data
             timeout=30,
         )
-        if response.status_code == 401:  # tokens are per database: the restored one is
-            pytest.skip("content check needs a login on the restored server")  # the same DB
+        assert response.status_code == 200, response.text
         assert hashlib.sha256(response.content).hexdigest() == sha
     finally:
         again.stop()
