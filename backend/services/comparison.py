@@ -23,8 +23,9 @@ from backend.jobs.runner import JobContext
 from backend.models import Axis, Result, Upload
 from backend.services import life, models, signals
 from backend.services.downsample import minmax
-from sim_core import residuals
+from sim_core import machines, residuals
 from sim_core.mechanics import LinearTrainParams
+from sim_core.results import SimulationResult
 
 COMPARISON = "comparison"
 STORED_POINTS = 20_000  # per signal kept for charts; metrics use every sample
@@ -93,45 +94,72 @@ def load_trace_input(session: Session, upload: Upload) -> tuple[Axis, TraceInput
     return upload.axis, trace_input(signals.load_signals(session, upload.id), upload.axis.name)
 
 
+@dataclass
+class Run:
+    """One comparison: the metrics payload, the replayed model and the series behind it."""
+
+    payload: dict[str, Any]
+    data: TraceInput
+    result: SimulationResult
+    model: machines.Axis
+
+
+def run(
+    data: TraceInput, model: machines.Axis, axis_name: str, parameter_set_id: int | None
+) -> Run:
+    """Drive ``model`` with the trace's setpoint and compare it with the measurement."""
+    x_start = float(data.measured.get("x_L", data.x_ref)[0])
+    result = residuals.replay(model, data.t, data.x_ref, x_start=x_start)
+    comparison = residuals.compare(data.t, data.measured, result)
+    payload = {
+        "axis": axis_name,
+        "parameter_set_id": parameter_set_id,
+        "duration_s": data.duration_s,
+        **comparison.to_payload(),
+    }
+    return Run(payload, data, result, model)
+
+
+def series(r: Run) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]:
+    """``{signal: {"measured"|"model"|"residual"|"demand": (t, v)}}``, full resolution."""
+    out: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = {}
+    t = r.data.t
+    for name, measured in r.data.measured.items():
+        model = np.interp(t, r.result.t, r.result.signal(name))
+        out[name] = {
+            "measured": (t, measured),
+            "model": (t, model),
+            "residual": (t, measured - model),
+        }
+    out["x_ref"] = {"demand": (t, r.data.x_ref)}
+    return out
+
+
 def run_compare_job(ctx: JobContext) -> None:
-    """Job handler ``compare``."""
+    """Job handler ``compare``: against the axis's reference model; stored with the duty."""
     with ctx.db.read() as session:
         upload = session.get_one(Upload, ctx.upload_id)
         axis, data = load_trace_input(session, upload)
         model, pset = models.model_for(session, axis)
         pset_id = pset.id if pset else None
     ctx.progress(0.05, f"simulating {data.duration_s:.1f} s of {axis.name}")
-    x_start = float(data.measured.get("x_L", data.x_ref)[0])
-    result = residuals.replay(model, data.t, data.x_ref, x_start=x_start)
-    ctx.progress(0.8, "computing residuals")
-    comparison = residuals.compare(data.t, data.measured, result)
-    payload = {
-        "axis": axis.name,
-        "parameter_set_id": pset_id,
-        "duration_s": data.duration_s,
-        **comparison.to_payload(),
-    }
-    blob = _pack(data, result, comparison)
-    store_result(ctx.db, ctx.upload_id, COMPARISON, payload, blob)
+    r = run(data, model, axis.name, pset_id)
+    ctx.progress(0.8, "storing residuals")
+    store_result(ctx.db, ctx.upload_id, COMPARISON, r.payload, _pack(r))
     train = model.params.train
     if isinstance(train, LinearTrainParams):  # the ballscrew's duty: what its life is spent on
-        store_result(ctx.db, ctx.upload_id, life.DUTY, life.duty_payload(result, train.lead), None)
+        store_result(
+            ctx.db, ctx.upload_id, life.DUTY, life.duty_payload(r.result, train.lead), None
+        )
 
 
-def _pack(data: TraceInput, result: Any, comparison: Any) -> bytes:
-    """Measured, model and residual series, each min/max-reduced to STORED_POINTS."""
+def _pack(r: Run) -> bytes:
+    """The series of a run, each min/max-reduced to STORED_POINTS, as one npz blob."""
     arrays: dict[str, np.ndarray] = {}
-    for name, measured in data.measured.items():
-        model = np.interp(data.t, result.t, result.signal(name))
-        for label, series in (
-            ("measured", measured),
-            ("model", model),
-            ("residual", measured - model),
-        ):
-            t, v = minmax(data.t, series, STORED_POINTS)
-            arrays[f"{name}.{label}.t"], arrays[f"{name}.{label}.v"] = t, v
-    t, v = minmax(data.t, data.x_ref, STORED_POINTS)
-    arrays["x_ref.demand.t"], arrays["x_ref.demand.v"] = t, v
+    for name, labels in series(r).items():
+        for label, (t, v) in labels.items():
+            t_d, v_d = minmax(t, v, STORED_POINTS)
+            arrays[f"{name}.{label}.t"], arrays[f"{name}.{label}.v"] = t_d, v_d
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)  # type: ignore[arg-type]
     return buf.getvalue()

@@ -14,7 +14,8 @@ from backend.api.auth import RequireEngineer
 from backend.api.deps import DatabaseDep, ReadSessionDep
 from backend.models import Axis, Job, Machine, ParameterSet, Upload
 from backend.services import models
-from sim_core import parameter_names
+from sim_core import parameter_names, with_overrides
+from sim_core.calibration import MODEL_VERSION
 
 router = APIRouter(prefix="/axes", tags=["axes"])
 
@@ -122,3 +123,46 @@ def parameter_history(machine: str, axis: str, session: ReadSessionDep) -> Param
             for s in sets
         ],
     )
+
+
+class ParameterSetIn(BaseModel):
+    name: str = Field(min_length=1, max_length=128)
+    values: dict[str, float] = Field(description="flat parameter names -> SI values")
+    reference: bool = Field(False, description="make it the axis's reference model")
+
+
+@router.post("/{machine}/{axis}/parameters", status_code=201, dependencies=[RequireEngineer])
+def save_parameters(
+    machine: str, axis: str, body: ParameterSetIn, db: DatabaseDep
+) -> ParameterSetOut:
+    """Save a named parameter set (e.g. from the parameter editor)."""
+    with db.write() as session:
+        row = _axis(session, machine, axis)
+        try:
+            with_overrides(models.preset(row), body.values)  # names and values checked
+        except ValueError as exc:
+            raise HTTPException(422, f"values: {exc}") from exc
+        s = ParameterSet(
+            axis_id=row.id,
+            name=body.name,
+            source="user",
+            is_reference=body.reference,
+            values=dict(body.values),
+            ci={},
+            fit={},
+            model_version=MODEL_VERSION,
+        )
+        session.add(s)
+        session.flush()
+        return ParameterSetOut(
+            id=s.id,
+            name=s.name,
+            source=s.source,
+            is_reference=s.is_reference,
+            upload_id=s.upload_id,
+            model_version=s.model_version,
+            created_at=s.created_at,
+            values=s.values,
+            ci95=s.ci,
+            fit=s.fit,
+        )

@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
+from datetime import UTC, datetime
 from typing import Annotated, Any
 from urllib.parse import quote
 
 from fastapi import APIRouter, Depends, HTTPException, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, StreamingResponse
-from sqlalchemy import select
+from pydantic import BaseModel, Field
+from sqlalchemy import select, update
 from sqlalchemy.orm import Session, joinedload
 
 from backend.api.auth import RequireEngineer, RequireViewer, require_uploader
@@ -25,10 +27,11 @@ from backend.api.schemas import (
 )
 from backend.db import Database
 from backend.jobs import runner
-from backend.models import Axis, Job, Machine, Signal, Upload
-from backend.services import comparison, downsample, signals
+from backend.models import Axis, Job, Machine, ParameterSet, Signal, Upload
+from backend.services import comparison, downsample, models, signals
 from backend.services import uploads as service
 from backend.storage.spool import spool_multipart
+from sim_core import SimulationError, with_overrides
 
 router = APIRouter(prefix="/uploads", tags=["uploads"])
 
@@ -251,16 +254,107 @@ def get_comparison(
         raise HTTPException(
             404, f"upload {upload_id} has no comparison (status {upload.status}){why}"
         )
-    series: dict[str, dict[str, dict[str, list[float]]]] = {}
-    if result.data:
-        for name, labels in comparison.unpack(result.data).items():
-            series[name] = {}
-            for label, (t, v) in labels.items():
-                t_d, v_d = downsample.minmax(t, v, max_points)
-                series[name][label] = {"t": t_d.tolist(), "v": v_d.tolist()}
+    series = _series_json(comparison.unpack(result.data) if result.data else {}, max_points)
     return {
         "upload_id": upload_id,
         "created_at": result.created_at.isoformat(),
         "metrics": result.payload,
         "signals": series,
     }
+
+
+def _series_json(
+    labelled: dict[str, dict[str, tuple[Any, Any]]], max_points: int
+) -> dict[str, dict[str, dict[str, list[float]]]]:
+    out: dict[str, dict[str, dict[str, list[float]]]] = {}
+    for name, labels in labelled.items():
+        out[name] = {}
+        for label, (t, v) in labels.items():
+            t_d, v_d = downsample.minmax(t, v, max_points)
+            out[name][label] = {"t": t_d.tolist(), "v": v_d.tolist()}
+    return out
+
+
+class CompareIn(BaseModel):
+    overrides: dict[str, float] = Field(
+        default_factory=dict, description="model parameters by flat name (SI), over the set"
+    )
+    parameter_set_id: int | None = Field(
+        None, description="start from this parameter set (default: the axis's reference)"
+    )
+    max_points: int = Field(2000, ge=2, le=20_000)
+
+
+@router.post("/{upload_id}/compare", dependencies=[RequireEngineer])
+def compare_now(upload_id: int, body: CompareIn, session: ReadSessionDep) -> dict[str, Any]:
+    """Re-run the comparison now with edited parameters (the parameter editor's "re-run");
+    the same shape as GET .../comparison, not stored."""
+    upload = _get(session, upload_id)
+    try:
+        axis, data = comparison.load_trace_input(session, upload)
+        if body.parameter_set_id is None:
+            model, pset = models.model_for(session, axis)
+        else:
+            pset = session.get(ParameterSet, body.parameter_set_id)
+            if pset is None or pset.axis_id != axis.id:
+                raise HTTPException(
+                    422, f"parameter_set_id: set {body.parameter_set_id} is not of axis {axis.name}"
+                )
+            model = with_overrides(
+                models.preset(axis), {k: float(v) for k, v in pset.values.items()}
+            )
+        model = with_overrides(model, body.overrides)
+        r = comparison.run(data, model, axis.name, pset.id if pset else None)
+    except (ValueError, SimulationError) as exc:
+        raise HTTPException(422, str(exc)) from exc
+    return {
+        "upload_id": upload_id,
+        "created_at": None,
+        "metrics": {**r.payload, "overrides": body.overrides},
+        "signals": _series_json(comparison.series(r), body.max_points),
+    }
+
+
+class UploadEdit(BaseModel):
+    axis: str | None = None
+    direction: str | None = Field(None, pattern=r"^[+-]$")
+    feed_mm_min: float | None = Field(None, gt=0, le=service.MAX_FEED_MM_MIN)
+    recorded_at: datetime | None = None
+    label: str | None = Field(None, max_length=128)
+
+
+@router.patch("/{upload_id}", response_model=UploadDetail, dependencies=[RequireEngineer])
+def edit_upload(
+    upload_id: int, body: UploadEdit, request: Request, db: DatabaseDep
+) -> UploadDetail:
+    """Correct an upload's metadata; its processing runs again with the new values."""
+    changes = body.model_dump(exclude_unset=True)
+    with db.write() as session:
+        upload = _get(session, upload_id)
+        if "axis" in changes:
+            found = next((a for a in upload.machine.axes if a.name == changes["axis"]), None)
+            if found is None:
+                known = ", ".join(a.name for a in upload.machine.axes)
+                raise HTTPException(422, f"axis: unknown axis {changes['axis']!r} (known: {known})")
+            upload.axis_id = found.id
+        if "direction" in changes:
+            upload.direction = changes["direction"]
+        if "feed_mm_min" in changes:
+            feed = changes["feed_mm_min"]
+            upload.feed_m_s = None if feed is None else feed * service.MM_PER_MIN
+        if "recorded_at" in changes:
+            when = changes["recorded_at"]
+            upload.recorded_at = when if when is None or when.tzinfo else when.replace(tzinfo=UTC)
+        if "label" in changes:
+            upload.label = changes["label"] or ""
+        kinds = session.scalars(select(Job.kind).where(Job.upload_id == upload_id)).all()
+        session.execute(
+            update(Job)
+            .where(Job.upload_id == upload_id, Job.kind.in_(("compare", "ae_features")))
+            .values(status="queued", error=None, progress=0.0, message="metadata edited")
+        )
+        if {"compare", "ae_features"} & set(kinds):
+            upload.status, upload.error = "queued", None
+    request.app.state.runner.wake()
+    with db.read() as session:
+        return get_upload(upload_id, session)
