@@ -13,8 +13,7 @@ then times, in one process:
 - peak Python heap (tracemalloc) of both, against the file size.
 
 Prints ``RESULT parse_ms_per_mb=<ms>`` (target <= 60). The model comparison's real-time
-factor (``compare_rtf``, target >= 100) is appended to the same line once the comparison
-service exists: see :func:`compare_rtf`.
+factor (``compare_rtf``, target >= 100) comes from :func:`compare_rtf`.
 """
 
 from __future__ import annotations
@@ -113,14 +112,33 @@ def peak_memory(fn: Callable[[], object]) -> int:
         tracemalloc.stop()
 
 
-def compare_rtf() -> float | None:
+def compare_rtf(duration_s: float = 60.0, repeats: int = 3) -> float:
     """Real-time factor of the full model comparison of one axis (traced s / wall s).
 
-    Place for the lead's comparison benchmark: drive the reference model with the parsed
-    trace's setpoint and compute the residual metrics, return duration / wall time.
-    None until that service exists.
+    A Y1 trace made by the model (``backend.demo_traces``, 2 ms servo rate, five signals) is
+    parsed once; then, timed: picking the setpoint and measured signals, replaying the
+    reference model (full cascade, 16 kHz current loop) on the setpoint and computing every
+    residual and move metric — what the ``compare`` job does. Median after a warm-up run.
     """
-    return None
+    from backend.demo_traces import simulated_trace_xml
+    from backend.services import comparison
+    from sim_core import machines
+
+    xml = simulated_trace_xml("Y1", duration_s=duration_s, distance=0.5)
+    trace = list(parse_sinumerik(xml, axis_names={2: "Y1"}))
+    model = machines.GEISS_AXES["Y1"]
+
+    def once() -> None:
+        data = comparison.trace_input(trace, "Y1")
+        comparison.run(data, model, "Y1", None)
+
+    once()  # JIT warm-up
+    wall, fastest = timed(once, repeats)
+    print(
+        f"comparison (Y1, {duration_s:.0f} s traced): {wall:6.2f} s wall, "
+        f"{duration_s / wall:6.0f}x real time (fastest {duration_s / fastest:.0f}x)"
+    )
+    return duration_s / wall
 
 
 def main() -> None:
@@ -184,9 +202,7 @@ def main() -> None:
         )
 
     result = f"RESULT parse_ms_per_mb={t_ours * 1e3 / mb:.1f}"
-    rtf = compare_rtf()
-    if rtf is not None:
-        result += f" compare_rtf={rtf:.0f}"
+    result += f" compare_rtf={compare_rtf():.0f}"
     print(result)
 
 
