@@ -136,3 +136,25 @@ def test_ae_view_shows_the_trend_with_threshold_bands(server: Server, page: Any)
     else:
         assert "baseline" in labels
         assert {"2x baseline", "3x baseline", "5x baseline"} <= set(labels)
+
+
+def test_alarms_page_lists_the_api_alarms_and_acknowledges_one(server: Server, page: Any) -> None:
+    wait_for_jobs(page, server)  # the demo's drift alarms come from its calibration jobs
+    status, alarms = api_json(page, server, "/api/v1/alarms")
+    if status == 404:
+        pytest.skip("GET /api/v1/alarms is not in the API yet")
+    active = [a for a in alarms if a.get("status") == "active"]
+    if not active:
+        pytest.skip("the demo data raised no active alarm")
+    _open(page, server, "#/alarms")
+    rows = page.locator("#alarm-table tbody tr")
+    assert rows.count() == len(alarms)
+    alarm = active[0]
+    row = page.locator(f"#alarm-table tr[data-alarm='{alarm['id']}']")
+    assert alarm["message"] in row.inner_text()
+    page.get_by_role("button", name=f"Acknowledge alarm {alarm['id']}").click()
+    from playwright.sync_api import expect
+
+    expect(row.locator("td").nth(5)).to_contain_text("acknowledged", timeout=30_000)
+    _, after = api_json(page, server, f"/api/v1/alarms/{alarm['id']}")
+    assert after["status"] == "acknowledged"
