@@ -177,6 +177,8 @@ def send_file(
         )
     except httpx.HTTPError as exc:  # refused, reset, timed out, DNS...
         return Outcome("retry", None, f"{type(exc).__name__}: {exc}".strip(": "))
+    except OSError as exc:  # the file itself failed us mid-send (shrank, unreadable)
+        return Outcome("retry", None, f"reading {path.name}: {exc}")
     return classify(response)
 
 
