@@ -19,7 +19,7 @@ from sqlalchemy.orm import Session, sessionmaker
 READ_ONLY = "axiswatch_read_only"
 
 
-def make_engine(url: str, *, busy_timeout_ms: int = 10_000) -> Engine:
+def make_engine(url: str, *, busy_timeout_ms: int = 10_000, checkpoints: bool = True) -> Engine:
     """Create the engine; for SQLite install the pragmas and the ``BEGIN IMMEDIATE`` hook."""
     if not url.startswith("sqlite"):
         return create_engine(url, pool_pre_ping=True)
@@ -36,6 +36,8 @@ def make_engine(url: str, *, busy_timeout_ms: int = 10_000) -> Engine:
         cursor.execute("PRAGMA journal_mode=WAL")
         cursor.execute("PRAGMA synchronous=FULL")
         cursor.execute("PRAGMA foreign_keys=ON")
+        if not checkpoints:  # a short-lived admin process beside the server: never checkpoint
+            cursor.execute("PRAGMA wal_autocheckpoint=0")
         cursor.close()
 
     @event.listens_for(engine, "begin")
@@ -51,9 +53,11 @@ def make_engine(url: str, *, busy_timeout_ms: int = 10_000) -> Engine:
 class Database:
     """The engine plus the two kinds of session the app uses."""
 
-    def __init__(self, url: str, *, busy_timeout_ms: int = 10_000) -> None:
+    def __init__(
+        self, url: str, *, busy_timeout_ms: int = 10_000, checkpoints: bool = True
+    ) -> None:
         self.url = url
-        self.engine = make_engine(url, busy_timeout_ms=busy_timeout_ms)
+        self.engine = make_engine(url, busy_timeout_ms=busy_timeout_ms, checkpoints=checkpoints)
         self._write = sessionmaker(self.engine, expire_on_commit=False)
         self._read = sessionmaker(
             self.engine.execution_options(**{READ_ONLY: True}), expire_on_commit=False

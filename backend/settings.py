@@ -38,6 +38,12 @@ class Settings(BaseSettings):
     # small enough that one row never weighs on memory.
     blob_chunk_bytes: int = Field(1 * MiB, ge=4096)
     sqlite_busy_timeout_ms: int = Field(10_000, ge=0)
+    # Back-pressure: uploads being received at once, and jobs waiting, before new uploads
+    # get 503 + Retry-After (chosen: 16 covers a plant's PCs; 5000 jobs ~ an hour of work).
+    max_concurrent_uploads: int = Field(16, ge=1)
+    max_queued_jobs: int = Field(5000, ge=1)
+    # A client that sends nothing for this long is cut off (408): slow-client protection.
+    upload_idle_timeout_s: float = Field(60.0, gt=0)
     # The 3D view: viser binds 127.0.0.1 on this port (0: the OS picks a free one; the port it
     # really got is logged) and the app proxies its websocket at /viser.
     viewer_enabled: bool = True
@@ -53,12 +59,26 @@ class Settings(BaseSettings):
     # Read-only viewer for requests from 127.0.0.1 without a login (the README's first look).
     local_viewer: bool = False
 
+    # Plant deployments: a message queue (redis://host:6379/0 or amqp://user:pw@host/vhost)
+    # and `axiswatch worker` processes instead of the in-process runner; needs PostgreSQL.
+    queue_url: str | None = None
+    queue_namespace: str = "axiswatch"
+    # /metrics: open to loopback clients; others need "Authorization: Bearer <token>".
+    metrics_token: str | None = None
+    # "json": one JSON object per log line, with the request id (the plant profile sets it).
+    log_format: Literal["text", "json"] = "text"
+
     @model_validator(mode="after")
     def _refuse_unsafe_outside_development(self) -> Settings:
         if self.environment == "production" and self.local_viewer:
             # Behind a reverse proxy every request comes from 127.0.0.1.
             raise ValueError("AXISWATCH_LOCAL_VIEWER is refused in production")
         url = self.resolved_database_url
+        if self.queue_url and url.startswith("sqlite"):
+            raise ValueError(
+                "AXISWATCH_QUEUE_URL needs AXISWATCH_DATABASE_URL on PostgreSQL: workers on "
+                "other hosts share the database (SQLite is one file on one host)"
+            )
         if self.environment == "production" and (":memory:" in url or url == "sqlite://"):
             raise ValueError(
                 "AXISWATCH_DATABASE_URL points at an in-memory database: acknowledged "

@@ -68,7 +68,8 @@ def _db(args: argparse.Namespace) -> Database:
 
     settings = get_settings(data_dir=args.data_dir)
     settings.data_dir.mkdir(parents=True, exist_ok=True)
-    db = Database(settings.resolved_database_url)
+    # Beside a running server: no checkpoints from this process (storage.single_writer).
+    db = Database(settings.resolved_database_url, checkpoints=False)
     migrations.upgrade(db.engine)
     return db
 

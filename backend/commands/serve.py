@@ -47,6 +47,14 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"axiswatch serve: invalid settings: {exc}", file=sys.stderr)
         return 2
+    if settings.resolved_database_url.startswith("sqlite"):
+        from backend.storage import single_writer
+
+        try:  # the app holds this lock while it runs; refuse a second server up front
+            single_writer.claim(settings.data_dir).close()
+        except single_writer.DataDirBusyError as exc:
+            print(f"axiswatch serve: {exc}", file=sys.stderr)
+            return 2
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s")
     app = create_app(settings)
     print(
@@ -56,5 +64,15 @@ def run(args: argparse.Namespace) -> int:
     )
     # One process, one worker: the embedded SQLite default has a single writer, and the
     # 3D viewer keeps its scene in this process.
-    uvicorn.run(app, host=settings.host, port=settings.port, workers=1, log_level="info")
+    # On SIGTERM: stop accepting, let requests finish (30 s), then the job runner finishes its
+    # job or leaves it 'processing', which the next start re-queues.
+    uvicorn.run(
+        app,
+        host=settings.host,
+        port=settings.port,
+        workers=1,
+        log_level="info",
+        timeout_graceful_shutdown=30,
+        timeout_keep_alive=15,
+    )
     return 0

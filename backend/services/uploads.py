@@ -110,6 +110,10 @@ def store(
     nothing is stored. The spool file is removed in every case.
     """
     try:
+        if any(not ch.isprintable() for ch in spooled.filename):
+            raise UploadError(
+                422, "the file name contains control characters (e.g. NUL); rename the file", "file"
+            )
         if spooled.size == 0:
             raise UploadError(422, "the uploaded file is empty", "file")
         kind = sniff_kind(spooled.head)

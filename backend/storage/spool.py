@@ -9,6 +9,7 @@ pass it for a chunked body.
 
 from __future__ import annotations
 
+import asyncio
 import hashlib
 import os
 import secrets
@@ -189,6 +190,7 @@ async def spool_multipart(
     spool_dir: Path,
     max_bytes: int,
     file_field: str = "file",
+    idle_timeout_s: float | None = None,
 ) -> SpooledRequest:
     """Parse a ``multipart/form-data`` body as it arrives; the file part goes to disk."""
     media, options = parse_options_header(content_type or "")
@@ -207,8 +209,17 @@ async def spool_multipart(
     collector = _PartCollector(spool_dir, file_field)
     parser = MultipartParser(options[b"boundary"], collector.callbacks())  # type: ignore[arg-type]
     received = 0
+    chunks = aiter(body)
     try:
-        async for chunk in body:
+        while True:
+            try:
+                chunk = await asyncio.wait_for(anext(chunks), idle_timeout_s)
+            except StopAsyncIteration:
+                break
+            except TimeoutError:
+                raise SpoolError(
+                    408, f"no data received for {idle_timeout_s:g} s; upload aborted"
+                ) from None
             received += len(chunk)
             if received > max_bytes:
                 raise SpoolError(413, f"request body exceeds the limit of {max_bytes} bytes")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
+from contextlib import contextmanager
 from datetime import UTC, datetime
 from typing import Annotated, Any
 from urllib.parse import quote
@@ -11,7 +12,7 @@ from fastapi import APIRouter, Depends, HTTPException, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, StreamingResponse
 from pydantic import BaseModel, Field
-from sqlalchemy import select, update
+from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session, joinedload
 
 from backend.api.auth import RequireEngineer, RequireViewer, require_uploader
@@ -30,6 +31,7 @@ from backend.jobs import runner
 from backend.models import Axis, Job, Machine, ParameterSet, Signal, Upload
 from backend.services import comparison, downsample, models, signals
 from backend.services import uploads as service
+from backend.settings import Settings
 from backend.storage.spool import spool_multipart
 from sim_core import SimulationError, with_overrides
 
@@ -73,12 +75,46 @@ async def create_upload(request: Request, db: DatabaseDep, settings: SettingsDep
     key = service.check_idempotency_key(request.headers.get("idempotency-key"))
     if (earlier := service.upload_for_key(db, key)) is not None:
         return _created_response(db, earlier, created=False)
+    with _admitted(request, db, settings):
+        return await _receive(request, db, settings, key)
+
+
+@contextmanager
+def _admitted(request: Request, db: Database, settings: Settings) -> Iterator[None]:
+    """Back-pressure: refuse (503 + Retry-After) rather than queue without bound."""
+    state = request.app.state
+    in_flight = getattr(state, "uploads_in_flight", 0)
+    if in_flight >= settings.max_concurrent_uploads:
+        raise HTTPException(
+            503,
+            f"busy: {in_flight} uploads are being received; retry soon",
+            headers={"Retry-After": "5"},
+        )
+    with db.read() as session:
+        queued = session.scalar(select(func.count()).where(Job.status == "queued")) or 0
+    if queued >= settings.max_queued_jobs:
+        raise HTTPException(
+            503,
+            f"busy: {queued} jobs are waiting to be processed; retry later",
+            headers={"Retry-After": "30"},
+        )
+    state.uploads_in_flight = in_flight + 1
+    try:
+        yield
+    finally:
+        state.uploads_in_flight -= 1
+
+
+async def _receive(
+    request: Request, db: Database, settings: Settings, key: str | None
+) -> JSONResponse:
     spooled = await spool_multipart(
         request.headers.get("content-type"),
         request.headers.get("content-length"),
         request.stream(),
         spool_dir=settings.spool_dir,
         max_bytes=settings.max_upload_bytes,
+        idle_timeout_s=settings.upload_idle_timeout_s,
     )
     try:
         if spooled.file is None:
