@@ -145,6 +145,7 @@ export const api = {
 export const urls = {
   uploadContent: (id) => `${BASE}/uploads/${id}/content`,
   viser: "/viser/",
+  plotly: "/vendor/plotly.min.js",
   docs: "/docs",
   axisView: (machine, axis, uploadId) => `#/axis/${enc(machine)}/${enc(axis)}${uploadId ? `?upload=${uploadId}` : ""}`,
   paramsView: (machine, axis, uploadId) => `#/params/${enc(machine)}/${enc(axis)}${uploadId ? `?upload=${uploadId}` : ""}`,

@@ -1,16 +1,23 @@
 // Drawing Plotly specs into the page: the one place that calls Plotly, with CSV/PNG export
 // and zoom re-fetch (server-side downsampling of the visible window).
 import { chartCsv } from "./charts.js";
+import { urls } from "./api.js";
 import { el } from "./dom.js";
 
-/** Resolves when the (async-loaded) Plotly bundle has run; rejects if it failed to load. */
+let plotlyLoading = null;
+
+/** Load the app-served Plotly bundle once, on the first chart; resolves with window.Plotly. */
 export function plotlyReady() {
   if (window.Plotly) return Promise.resolve(window.Plotly);
-  return new Promise((resolve, reject) => {
-    const script = document.getElementById("plotly-script");
-    script.addEventListener("load", () => resolve(window.Plotly), { once: true });
-    script.addEventListener("error", () => reject(new Error("the Plotly bundle did not load")), { once: true });
-  });
+  if (!plotlyLoading) {
+    plotlyLoading = new Promise((resolve, reject) => {
+      const script = el("script", { src: urls.plotly, id: "plotly-script" });
+      script.addEventListener("load", () => resolve(window.Plotly), { once: true });
+      script.addEventListener("error", () => { plotlyLoading = null; reject(new Error("the Plotly bundle did not load")); }, { once: true });
+      document.head.append(script);
+    });
+  }
+  return plotlyLoading;
 }
 
 const CONFIG = { responsive: true, displaylogo: false, modeBarButtonsToRemove: ["sendDataToCloud"] };

@@ -107,7 +107,7 @@ def test_parameter_editor_rerun_changes_the_residual(server: Server, page: Any) 
     if status in (404, 405):
         pytest.skip("POST /api/v1/uploads/{id}/compare is not in the API yet")
     _open(page, server, "#/params/GEISS/Y1?upload=1")
-    page.get_by_label("F_c (N | N m)").fill("450")
+    page.get_by_label("F_c (N | N m)").fill("100")  # below F_s: a valid Stribeck curve
     page.get_by_role("button", name="Re-run comparison").click()
     page.wait_for_selector("#residual-diff", timeout=60_000)
     change = page.locator("#residual-diff tbody tr").first.locator("td").nth(3).inner_text()

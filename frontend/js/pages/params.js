@@ -26,7 +26,9 @@ export async function render(root, ctx) {
     traces.length ? field("Trace to compare against", tracePick) : notice("No trace of this axis yet: the comparison cannot be re-run, a simulation can.")));
 
   // editor table
-  const base = select(setOptions(), "preset", { id: "params-base" });
+  // Start from the axis's reference set when there is one (the server compares against it).
+  const reference = params.sets.find((x) => x.is_reference);
+  const base = select(setOptions(), reference ? reference.id : "preset", { id: "params-base" });
   const filter = el("input", { id: "params-filter", type: "search", placeholder: "R_s, friction, kv…" });
   const inputs = {};
   const rows = names.map((n) => {
@@ -52,6 +54,7 @@ export async function render(root, ctx) {
     }
   }
   base.addEventListener("change", () => load(base.value));
+  load(base.value);
   filter.addEventListener("input", () => {
     const q = filter.value.toLowerCase();
     for (const r of rows) r.hidden = q && !(r.dataset.param.toLowerCase().includes(q) || r.textContent.toLowerCase().includes(q));
@@ -83,13 +86,15 @@ export async function render(root, ctx) {
   let last = before;
   const rerun = el("button", { type: "button", id: "rerun", disabled: !uploadId, onclick: async () => {
     msg.replaceChildren(notice("Re-running the comparison…"));
-    const body = { overrides: overrides() };
-    if (base.value !== "preset") body.parameter_set_id = Number(base.value);
+    // From a saved set: only the edits over it. From the preset: every value, because
+    // without parameter_set_id the server starts from the axis's reference set.
+    const body = base.value === "preset" ? { overrides: values() } : { overrides: overrides(), parameter_set_id: Number(base.value) };
     try {
       const now = await api.compare(Number(tracePick.value || uploadId), body);
       await cmpChart.draw(comparisonOverlay(now, last));
       metricsBox.replaceChildren(residualDiff(last, now));
-      msg.replaceChildren(notice(`Re-run with ${Object.keys(body.overrides).length} changed parameter(s): ${Object.entries(body.overrides).map(([k, v]) => `${k} = ${num(v, 6)}`).join(", ") || "none"}.`));
+      const changed = Object.entries(overrides());
+      msg.replaceChildren(notice(`Re-run from ${base.selectedOptions[0].textContent} with ${changed.length} changed parameter(s): ${changed.map(([k, v]) => `${k} = ${num(v, 6)}`).join(", ") || "none"}.`));
       last = now;
     } catch (e) {
       msg.replaceChildren(errorNotice(e, "Re-running the comparison"));
