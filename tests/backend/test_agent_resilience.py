@@ -252,3 +252,29 @@ def test_backoff_grows_is_capped_and_jittered() -> None:
     late = [b.delay(8) for _ in range(500)]
     assert 3.0 < sum(late) / len(late) < 5.0  # uniform(0, cap): mean cap/2
     assert b.delay(1, retry_after_s=30.0) >= 30.0
+
+
+def test_agent_command_refuses_bad_options_and_prints_its_queue(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from backend.cli import main
+
+    watch = tmp_path / "watch"
+    watch.mkdir()
+    (tmp_path / "token").write_text("t\n")
+    base = ["agent", "--url", "http://127.0.0.1:9", "--token-file", str(tmp_path / "token")]
+    base += ["--watch", str(watch), "--machine", "GEISS"]
+    assert main([*base, "--axis-from-name", "(Y1|Y2)_"]) == 2
+    assert "named group 'axis'" in capsys.readouterr().err
+    assert main([*base, "--axis-from-name", "(?P<axis>"]) == 2
+    assert "not a valid regex" in capsys.readouterr().err
+    assert main([*base[:4], str(tmp_path / "missing"), *base[5:]]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    with Queue(watch / ".axiswatch-agent") as queue:
+        queue.enqueue(watch / "a.npy", 10, 1, "ab" * 32, "aw1-x", {"machine": "GEISS"})
+        # A second agent on the same state dir is refused while the first holds it.
+        assert main(base) == 2
+        assert "another axiswatch agent" in capsys.readouterr().err
+    assert main([*base, "--status"]) == 0
+    out = capsys.readouterr().out
+    assert "pending" in out and "a.npy" in out
