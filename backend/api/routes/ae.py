@@ -8,7 +8,7 @@ from typing import Annotated, Any
 import numpy as np
 from fastapi import APIRouter, HTTPException, Query
 
-from backend.api.deps import ReadSessionDep
+from backend.api.deps import ReadSessionDep, RowId
 from backend.models import Upload
 from backend.services import ae_features
 from backend.services.comparison import get_result
@@ -16,18 +16,18 @@ from sim_core import ae
 
 router = APIRouter(prefix="/uploads", tags=["acoustic emission"])
 
-RecordQ = Annotated[int, Query(ge=0, description="record index")]
+RecordQ = Annotated[int, Query(ge=0, le=2**31, description="record index")]
 PointsQ = Annotated[int, Query(ge=2, le=200_000)]
 
 
-def _upload(session: Any, upload_id: int) -> Upload:
+def _upload(session: Any, upload_id: RowId) -> Upload:
     upload = session.get(Upload, upload_id)
     if upload is None:
         raise HTTPException(404, f"upload {upload_id} not found")
     return upload
 
 
-def _record(session: Any, upload_id: int, record: int) -> Any:
+def _record(session: Any, upload_id: RowId, record: int) -> Any:
     _upload(session, upload_id)
     try:
         return ae_features.get_record(session, upload_id, record)
@@ -36,7 +36,7 @@ def _record(session: Any, upload_id: int, record: int) -> Any:
 
 
 @router.get("/{upload_id}/features")
-def features(upload_id: int, session: ReadSessionDep) -> dict[str, Any]:
+def features(upload_id: RowId, session: ReadSessionDep) -> dict[str, Any]:
     """Per-record features: statistics (V, V^2 s, eu), 50 kHz band energies, hits."""
     upload = _upload(session, upload_id)
     payload = ae_features.features_payload(session, upload_id)
@@ -50,7 +50,7 @@ def features(upload_id: int, session: ReadSessionDep) -> dict[str, Any]:
 
 @router.get("/{upload_id}/waveform")
 def waveform(
-    upload_id: int, session: ReadSessionDep, record: RecordQ = 0, max_points: PointsQ = 4000
+    upload_id: RowId, session: ReadSessionDep, record: RecordQ = 0, max_points: PointsQ = 4000
 ) -> dict[str, Any]:
     """Raw, band-passed and envelope (V) of one record, min/max-downsampled; t in s from
     the trigger (negative in the pre-trigger)."""
@@ -60,14 +60,14 @@ def waveform(
 
 @router.get("/{upload_id}/spectrum")
 def spectrum(
-    upload_id: int, session: ReadSessionDep, record: RecordQ = 0, max_points: PointsQ = 4000
+    upload_id: RowId, session: ReadSessionDep, record: RecordQ = 0, max_points: PointsQ = 4000
 ) -> dict[str, Any]:
     """Amplitude spectrum (V) and band energies (V^2 s) of one record."""
     return ae_features.spectrum(_record(session, upload_id, record), max_points)
 
 
 @router.get("/{upload_id}/ae-position")
-def ae_position(upload_id: int, session: ReadSessionDep, record: RecordQ = 0) -> dict[str, Any]:
+def ae_position(upload_id: RowId, session: ReadSessionDep, record: RecordQ = 0) -> dict[str, Any]:
     """The record's envelope against the nut's travel from the record start, m (needs the
     upload's direction and feed)."""
     upload = _upload(session, upload_id)

@@ -8,7 +8,7 @@ from fastapi import APIRouter, HTTPException, Query
 from sqlalchemy import select
 
 from backend.api.auth import RequireEngineer
-from backend.api.deps import DatabaseDep, ReadSessionDep
+from backend.api.deps import DatabaseDep, ReadSessionDep, RowId
 from backend.api.routes.axis_health import alarm_view
 from backend.models import Alarm, Axis, Machine, utcnow
 from sim_core.failure_modes import FAILURE_MODES
@@ -37,7 +37,7 @@ def list_alarms(
 
 
 @router.get("/alarms/{alarm_id}")
-def get_alarm(alarm_id: int, session: ReadSessionDep) -> dict[str, Any]:
+def get_alarm(alarm_id: RowId, session: ReadSessionDep) -> dict[str, Any]:
     row = session.execute(
         select(Alarm, Axis, Machine)
         .join(Axis, Alarm.axis_id == Axis.id)
@@ -49,7 +49,7 @@ def get_alarm(alarm_id: int, session: ReadSessionDep) -> dict[str, Any]:
     return _view(*row)
 
 
-def _change(db: Any, alarm_id: int, status: str, by: str | None) -> dict[str, Any]:
+def _change(db: Any, alarm_id: RowId, status: str, by: str | None) -> dict[str, Any]:
     with db.write() as session:
         alarm = session.get(Alarm, alarm_id)
         if alarm is None:
@@ -66,12 +66,12 @@ def _change(db: Any, alarm_id: int, status: str, by: str | None) -> dict[str, An
 
 
 @router.post("/alarms/{alarm_id}/ack", dependencies=[RequireEngineer])
-def acknowledge(alarm_id: int, db: DatabaseDep) -> dict[str, Any]:
+def acknowledge(alarm_id: RowId, db: DatabaseDep) -> dict[str, Any]:
     return _change(db, alarm_id, "acknowledged", None)
 
 
 @router.post("/alarms/{alarm_id}/clear", dependencies=[RequireEngineer])
-def clear(alarm_id: int, db: DatabaseDep) -> dict[str, Any]:
+def clear(alarm_id: RowId, db: DatabaseDep) -> dict[str, Any]:
     return _change(db, alarm_id, "cleared", None)
 
 

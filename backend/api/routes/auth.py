@@ -12,7 +12,7 @@ from pydantic import BaseModel, Field
 from sqlalchemy import select
 
 from backend.api.auth import SESSION_COOKIE, Admin, authenticate
-from backend.api.deps import DatabaseDep, SettingsDep
+from backend.api.deps import DatabaseDep, RowId, SettingsDep
 from backend.auth import credentials, passwords
 from backend.auth.roles import TOKEN_ROLES, USER_ROLES
 from backend.models import ApiToken, User, UserSession, utcnow
@@ -195,7 +195,7 @@ def add_token(body: TokenIn, _: Admin, db: DatabaseDep) -> dict[str, Any]:
 
 
 @router.delete("/tokens/{token_id}")
-def revoke_token(token_id: int, _: Admin, db: DatabaseDep) -> dict[str, Any]:
+def revoke_token(token_id: RowId, _: Admin, db: DatabaseDep) -> dict[str, Any]:
     with db.write() as session:
         row = session.get(ApiToken, token_id)
         if row is None:

@@ -11,7 +11,7 @@ from pydantic import BaseModel, Field
 from sqlalchemy import select
 
 from backend.api.auth import RequireEngineer
-from backend.api.deps import DatabaseDep, ReadSessionDep
+from backend.api.deps import DatabaseDep, ReadSessionDep, RowIdField
 from backend.models import Axis, Job, Machine, ParameterSet, Upload
 from backend.services import models
 from sim_core import parameter_names, with_overrides
@@ -21,7 +21,7 @@ router = APIRouter(prefix="/axes", tags=["axes"])
 
 
 class CalibrateIn(BaseModel):
-    upload_id: int
+    upload_id: RowIdField
     params: list[str] | None = Field(
         None, description="flat parameter names to fit (default: what the trace identifies)"
     )

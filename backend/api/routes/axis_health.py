@@ -11,7 +11,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.api.auth import RequireEngineer
-from backend.api.deps import DatabaseDep, ReadSessionDep
+from backend.api.deps import DatabaseDep, ReadSessionDep, RowId, RowIdField
 from backend.models import Alarm, AlarmRules, Axis, Baseline, Machine, SensorCheck, Upload, utcnow
 from backend.services import alarms, baselines, health, life
 from backend.services.ae_features import FEATURES
@@ -160,7 +160,7 @@ def _record_feature(session: Session, axis_id: int, feature: str) -> dict[tuple[
 
 
 class BaselineIn(BaseModel):
-    upload_ids: list[int] = Field(min_length=1)
+    upload_ids: list[RowIdField] = Field(min_length=1)
     feature: Literal["rms", "energy"] = "rms"
     direction: Literal["+", "-"] | None = None
 
@@ -191,7 +191,7 @@ def create_baseline(machine: str, axis: str, body: BaselineIn, db: DatabaseDep) 
 
 
 @router.delete("/baselines/{baseline_id}", dependencies=[RequireEngineer])
-def retire_baseline(machine: str, axis: str, baseline_id: int, db: DatabaseDep) -> dict[str, Any]:
+def retire_baseline(machine: str, axis: str, baseline_id: RowId, db: DatabaseDep) -> dict[str, Any]:
     """Retire a baseline (kept for provenance, no longer matched)."""
     with db.write() as session:
         row = _axis(session, machine, axis)

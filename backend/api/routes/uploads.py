@@ -16,7 +16,7 @@ from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session, joinedload
 
 from backend.api.auth import RequireEngineer, RequireViewer, require_uploader
-from backend.api.deps import DatabaseDep, ReadSessionDep, SettingsDep
+from backend.api.deps import DatabaseDep, ReadSessionDep, RowId, RowIdField, SettingsDep
 from backend.api.schemas import (
     JobOut,
     SignalOut,
@@ -141,7 +141,7 @@ async def _receive(
     return _created_response(db, upload_id, created=created)
 
 
-def _created_response(db: Database, upload_id: int, *, created: bool) -> JSONResponse:
+def _created_response(db: Database, upload_id: RowId, *, created: bool) -> JSONResponse:
     with db.read() as session:
         upload = session.get_one(Upload, upload_id)
         body = UploadCreated(
@@ -169,7 +169,7 @@ def list_uploads(
 
 
 @router.get("/{upload_id}", response_model=UploadDetail, dependencies=[RequireViewer])
-def get_upload(upload_id: int, session: ReadSessionDep) -> UploadDetail:
+def get_upload(upload_id: RowId, session: ReadSessionDep) -> UploadDetail:
     """An upload with its processing jobs (status, progress, error) and parsed signals."""
     upload = _get(session, upload_id)
     jobs = session.scalars(select(Job).where(Job.upload_id == upload_id).order_by(Job.id))
@@ -181,7 +181,7 @@ def get_upload(upload_id: int, session: ReadSessionDep) -> UploadDetail:
 
 
 @router.post("/{upload_id}/retry", response_model=UploadDetail, dependencies=[RequireEngineer])
-def retry_upload(upload_id: int, request: Request, db: DatabaseDep) -> UploadDetail:
+def retry_upload(upload_id: RowId, request: Request, db: DatabaseDep) -> UploadDetail:
     """Queue the failed jobs of an upload again."""
     with db.read() as session:
         _get(session, upload_id)
@@ -194,7 +194,7 @@ def retry_upload(upload_id: int, request: Request, db: DatabaseDep) -> UploadDet
 
 @router.get("/{upload_id}/trace", response_model=TraceOut, dependencies=[RequireViewer])
 def get_trace(
-    upload_id: int,
+    upload_id: RowId,
     session: ReadSessionDep,
     signals_: Annotated[
         str | None, Query(alias="signals", description="comma-separated signal ids (default all)")
@@ -232,7 +232,7 @@ def get_trace(
 
 
 @router.get("/{upload_id}/content", response_class=StreamingResponse, dependencies=[RequireViewer])
-def download_upload(upload_id: int, db: DatabaseDep) -> StreamingResponse:
+def download_upload(upload_id: RowId, db: DatabaseDep) -> StreamingResponse:
     """The stored bytes exactly as received."""
     with db.read() as session:
         upload = session.get(Upload, upload_id)
@@ -254,7 +254,7 @@ def download_upload(upload_id: int, db: DatabaseDep) -> StreamingResponse:
     )
 
 
-def _get(session: Session, upload_id: int) -> Upload:
+def _get(session: Session, upload_id: RowId) -> Upload:
     upload = session.get(
         Upload, upload_id, options=[joinedload(Upload.machine), joinedload(Upload.axis)]
     )
@@ -277,7 +277,7 @@ def _signal_out(row: Signal) -> SignalOut:
 
 @router.get("/{upload_id}/comparison", dependencies=[RequireViewer])
 def get_comparison(
-    upload_id: int,
+    upload_id: RowId,
     session: ReadSessionDep,
     max_points: Annotated[int, Query(ge=2, le=20_000)] = 2000,
 ) -> dict[str, Any]:
@@ -315,14 +315,14 @@ class CompareIn(BaseModel):
     overrides: dict[str, float] = Field(
         default_factory=dict, description="model parameters by flat name (SI), over the set"
     )
-    parameter_set_id: int | None = Field(
+    parameter_set_id: RowIdField | None = Field(
         None, description="start from this parameter set (default: the axis's reference)"
     )
     max_points: int = Field(2000, ge=2, le=20_000)
 
 
 @router.post("/{upload_id}/compare", dependencies=[RequireEngineer])
-def compare_now(upload_id: int, body: CompareIn, session: ReadSessionDep) -> dict[str, Any]:
+def compare_now(upload_id: RowId, body: CompareIn, session: ReadSessionDep) -> dict[str, Any]:
     """Re-run the comparison now with edited parameters (the parameter editor's "re-run");
     the same shape as GET .../comparison, not stored."""
     upload = _get(session, upload_id)
@@ -361,7 +361,7 @@ class UploadEdit(BaseModel):
 
 @router.patch("/{upload_id}", response_model=UploadDetail, dependencies=[RequireEngineer])
 def edit_upload(
-    upload_id: int, body: UploadEdit, request: Request, db: DatabaseDep
+    upload_id: RowId, body: UploadEdit, request: Request, db: DatabaseDep
 ) -> UploadDetail:
     """Correct an upload's metadata; its processing runs again with the new values."""
     changes = body.model_dump(exclude_unset=True)

@@ -21,7 +21,7 @@ from pydantic import BaseModel, Field
 
 from backend.api import security_headers
 from backend.api.auth import authenticate
-from backend.api.deps import DatabaseDep
+from backend.api.deps import DatabaseDep, RowIdField
 from backend.models import Upload
 from backend.services import signals
 from backend.viewer import AEHit, Viewer, from_columns, from_trace
@@ -159,7 +159,7 @@ class HitIn(BaseModel):
 
 
 class TraceLoad(BaseModel):
-    upload_id: int
+    upload_id: RowIdField
     record: bool = True
     play: bool = True
 
