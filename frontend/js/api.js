@@ -125,7 +125,8 @@ export const api = {
   saveParameters: (machine, axis, body) => post(`/axes/${enc(machine)}/${enc(axis)}/parameters`, body),
   simulate: (body) => post("/simulate", body),
   features: (id) => get(`/uploads/${id}/features`),
-  waveform: (id, record = 0, maxPoints = 4000) => get(`/uploads/${id}/waveform${query({ record, max_points: maxPoints })}`),
+  waveform: (id, record = 0, maxPoints = 4000, { tMin, tMax } = {}) =>
+    get(`/uploads/${id}/waveform${query({ record, max_points: maxPoints, t_min: tMin, t_max: tMax })}`),
   spectrum: (id, record = 0) => get(`/uploads/${id}/spectrum${query({ record })}`),
   aePosition: (id, record = 0) => get(`/uploads/${id}/ae-position${query({ record })}`),
   axisHealth: (machine, axis) => get(`/machines/${enc(machine)}/axes/${enc(axis)}/health`),

@@ -7,6 +7,7 @@ from typing import Any
 
 import pytest
 
+from tests.browser.conftest import api_json
 from tests.conftest import DATA, Server
 
 pytestmark = pytest.mark.browser
@@ -64,6 +65,21 @@ def test_upload_a_trace_by_drag_and_drop_then_see_it_processed(server: Server, p
     row.wait_for(timeout=30_000)
     row.locator(".status-done").wait_for(timeout=90_000)
     assert page.locator("#job-queue table.jobs").count() == 1
+
+    # Metadata editing: correct the feed of the stored upload.
+    page.get_by_role("button", name=f"Edit metadata of upload {upload_id}").click()
+    form = page.get_by_role("form", name=f"Metadata of upload {upload_id}")
+    form.get_by_label("Feed (mm/min)").fill("12000")
+    form.get_by_role("button", name="Save").click()
+    page.wait_for_function(
+        """id => [...document.querySelectorAll(`#stored-uploads tr[data-upload='${id}'] td`)]
+                 .some(td => td.textContent === '12000')""",
+        arg=upload_id,
+        timeout=30_000,
+    )
+    _, detail = api_json(page, server, f"/api/v1/uploads/{upload_id}")
+    assert detail["feed_mm_min"] == 12000
+    row.locator(".status-done").wait_for(timeout=90_000)  # processed again with the new feed
 
     # Its axis view shows the measured and model overlays.
     page.goto(f"{server.url}/#/axis/GEISS/Y1?upload={upload_id}", wait_until="load")

@@ -73,7 +73,16 @@ export async function render(root, ctx) {
   };
 
   await Promise.all([
-    api.waveform(upload.id, rec?.index ?? record, 4000).then((w) => wave.draw(waveformChart(w))).catch((e) => boxes.wave.replaceChildren(errorNotice(e, "Waveform"))),
+    api.waveform(upload.id, rec?.index ?? record, 4000).then(async (w) => {
+      await wave.draw(waveformChart(w));
+      // Zoom asks the server for the visible window (ms on screen, s in the API).
+      wave.onZoom(async (lo, hi) => {
+        const win = lo === null ? {} : { tMin: lo / 1e3, tMax: hi / 1e3 };
+        const spec = waveformChart(await api.waveform(upload.id, rec?.index ?? record, 4000, win));
+        if (lo !== null) spec.layout.xaxis = { ...spec.layout.xaxis, range: [lo, hi] };
+        await wave.draw(spec);
+      });
+    }).catch((e) => boxes.wave.replaceChildren(errorNotice(e, "Waveform"))),
     api.spectrum(upload.id, rec?.index ?? record).then((s) => spec.draw(spectrumChart(s))).catch((e) => boxes.spec.replaceChildren(errorNotice(e, "Spectrum"))),
     api.aePosition(upload.id, rec?.index ?? record).then(async (p) => {
       await along.draw(aeAlongScrew(p, rec?.hits || []));

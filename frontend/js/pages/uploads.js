@@ -128,6 +128,7 @@ function editRow(row, u, refresh) {
     e.preventDefault();
     try {
       await api.editUpload(u.id, { direction: dir.value || null, feed_mm_min: feed.value ? Number(feed.value) : null, label: label.value });
+      form.closest("tr").remove();
       refresh();
     } catch (err) {
       msg.replaceChildren(errorNotice(err, "Editing metadata"));
