@@ -97,13 +97,14 @@ def backup(db_path: Path, dest: Path, *, out: TextIO | None = None) -> dict[str,
     source = sqlite3.connect(f"file:{db_path}?mode=ro", uri=True)
     target = sqlite3.connect(tmp)
     try:
-
-        def _progress(_status: int, remaining: int, total: int) -> None:
-            _say(out, f"\rbackup: {total - remaining}/{total} pages", end="")
-
-        # 1024 pages (4 MiB) per step: the writer is never blocked for long.
-        source.backup(target, pages=1024, progress=_progress)
-        _say(out, "")
+        # All pages in one step = one read transaction: a consistent view that a busy
+        # writer never invalidates (stepping N pages at a time restarts from scratch
+        # whenever another connection commits, which under steady uploads may be forever).
+        # In WAL mode the writer is not blocked meanwhile.
+        size_mib = db_path.stat().st_size / 2**20
+        _say(out, f"backup: copying {db_path} ({size_mib:.1f} MiB + WAL) ...")
+        source.backup(target, pages=-1)
+        _say(out, f"backup: copied in {time.monotonic() - started:.1f} s; checking the snapshot")
     finally:
         target.close()
         source.close()
