@@ -85,18 +85,29 @@ def install(db: Database, settings: Settings) -> None:
             session.add(machine)
             log.info("created demo machine %s with axes %s", MACHINE_NAME, ", ".join(GEISS_AXES))
     created = 0
+    ids: dict[str, int] = {}
     for filename, content, meta, after in demo_uploads():
         upload_id, new = uploads.store_bytes(
             db, settings.spool_dir, content, filename, meta, chunk_bytes=settings.blob_chunk_bytes
         )
+        ids[filename] = upload_id
         created += new
         if new and after:
             with db.write() as session:
                 session.add_all(
-                    Job(upload_id=upload_id, kind=kind, args=args) for kind, args in after
+                    Job(upload_id=upload_id, kind=kind, args=_resolve(args, ids))
+                    for kind, args in after
                 )
     if created:
         log.info("stored %d demo upload(s), labelled %r", created, DEMO_LABEL)
+
+
+def _resolve(args: dict[str, Any], ids: dict[str, int]) -> dict[str, Any]:
+    """Job args naming demo files by name get their upload ids."""
+    if "upload_names" not in args:
+        return args
+    rest = {k: v for k, v in args.items() if k != "upload_names"}
+    return {**rest, "upload_ids": [ids[n] for n in args["upload_names"]]}
 
 
 # Friction raised 30 % (Coulomb, static and viscous): the wear the worn demo trace shows.
@@ -137,32 +148,69 @@ def demo_uploads() -> list[DemoFile]:
         )
         xml = simulated_trace_xml("Y1", overrides=overrides, seed=seed, start_time=when)
         files.append((name, xml, meta, after))
-    for axis, direction, feed_mm_min, seed in (("Y1", "+", 10000, 1), ("Y2", "-", 20000, 2)):
-        meta = uploads.UploadMeta(
-            machine=MACHINE_NAME,
-            axis=axis,
-            direction=direction,
-            feed_m_s=feed_mm_min * uploads.MM_PER_MIN,
-            label=DEMO_LABEL,
-            is_demo=True,
-        )
-        sign = "plus" if direction == "+" else "minus"
-        name = f"DEMO-{axis}_{sign}_{feed_mm_min}mm_min_AE.csv"
-        files.append((name, ae_capture_csv(feed_mm_min, seed), meta, []))
+    files += ae_series()
+    y2 = uploads.UploadMeta(
+        machine=MACHINE_NAME,
+        axis="Y2",
+        direction="-",
+        feed_m_s=20000 * uploads.MM_PER_MIN,
+        label=DEMO_LABEL,
+        is_demo=True,
+        recorded_at=datetime(2026, 3, 2, 10, 0, tzinfo=UTC),
+    )
+    files.append(("DEMO-Y2_minus_20000mm_min_AE.csv", ae_capture_csv(20000, 2), y2, []))
     return files
 
 
-def ae_capture_csv(feed_mm_min: float, seed: int, *, fs: float = 1e6, n: int = 32768) -> bytes:
+# Y1+ at 10000 mm/min over 2026: three healthy captures in January make the baseline, then
+# one a month with the AE level rising as the nut wears (factor x baseline noise). Chosen
+# to pass 2x in spring and 3x in late summer: the dashboard shows the trend, an "elevated"
+# warning, and a forecast of when 5x (high wear) will be reached.
+WEAR = (1.3, 1.6, 2.0, 2.4, 2.9, 3.3, 3.7, 4.0, 4.3, 4.6)
+
+
+def ae_series() -> list[DemoFile]:
+    files: list[DemoFile] = []
+    healthy = [f"DEMO-Y1_plus_10000mm_min_AE_2026-01-{day:02d}.csv" for day in (13, 20, 27)]
+    for k, name in enumerate(healthy):
+        when = datetime(2026, 1, 13 + 7 * k, 8, 0, tzinfo=UTC)
+        after: list[tuple[str, dict[str, Any]]] = []
+        if k == len(healthy) - 1:  # once all three are in: the baseline, from their features
+            after = [("baseline", {"upload_names": healthy})]
+        files.append((name, ae_capture_csv(10000, 10 + k), _y1_ae_meta(when), after))
+    for month, factor in enumerate(WEAR, start=2):
+        when = datetime(2026, month, 15, 8, 0, tzinfo=UTC)
+        name = f"DEMO-Y1_plus_10000mm_min_AE_{when:%Y-%m-%d}.csv"
+        files.append((name, ae_capture_csv(10000, 20 + month, wear=factor), _y1_ae_meta(when), []))
+    return files
+
+
+def _y1_ae_meta(when: datetime) -> uploads.UploadMeta:
+    return uploads.UploadMeta(
+        machine=MACHINE_NAME,
+        axis="Y1",
+        direction="+",
+        feed_m_s=10000 * uploads.MM_PER_MIN,
+        recorded_at=when,
+        label=DEMO_LABEL,
+        is_demo=True,
+    )
+
+
+def ae_capture_csv(
+    feed_mm_min: float, seed: int, *, wear: float = 1.0, fs: float = 1e6, n: int = 32768
+) -> bytes:
     """A synthetic AE record in the TiePie Multi Channel CSV layout (``key;value`` header,
     then time and channel columns, semicolon separated).
 
     Background: white noise whose RMS follows the Table 7-3 trend (0.004 V at 10000 mm/min,
-    rising about linearly with feed), plus a few decaying 150 kHz bursts standing in for
-    ball-pass events. Invented numbers with a realistic shape; labelled demo data.
+    rising about linearly with feed) times ``wear``, plus a few decaying 150 kHz bursts
+    standing in for ball-pass events. Invented numbers with a realistic shape; labelled
+    demo data.
     """
     rng = np.random.default_rng(seed)
     t = np.arange(n) / fs
-    rms = 0.004 * max(feed_mm_min / 10000.0, 0.5)
+    rms = 0.004 * max(feed_mm_min / 10000.0, 0.5) * wear
     x = rng.normal(0.0, rms, n)
     for t0 in rng.uniform(0.1 * n / fs, 0.9 * n / fs, 4):
         tau = t - t0

@@ -113,3 +113,11 @@ def axis_evaluations(session: Session, axis_id: int) -> list[dict[str, Any]]:
         for rec in payload.get("records", [])
     ]
     return sorted(points, key=lambda p: (p["time"], p["upload_id"], p["index"]))
+
+
+def reassess_axis(db: Database, axis_id: int) -> None:
+    """Assess every AE upload of an axis again (after its baselines changed)."""
+    with db.read() as session:
+        ids = session.scalars(select(Upload.id).where(Upload.axis_id == axis_id)).all()
+    for uid in ids:
+        evaluate_upload(db, uid)

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from backend.jobs.runner import Handler, JobContext
-from backend.models import Upload
-from backend.services import alarms, health
+from backend.models import Job, Upload
+from backend.services import alarms, baselines, health
 from backend.services.ae_features import run_features_job
 from backend.services.calibration import run_calibrate_job
 from backend.services.comparison import run_compare_job
@@ -34,7 +34,26 @@ def calibrate(ctx: JobContext) -> None:
         alarms.evaluate(ctx.db, axis_id)
 
 
+def baseline(ctx: JobContext) -> None:
+    """Make an AE baseline from ``args.upload_ids`` (their features done), re-assess."""
+    with ctx.db.write() as session:
+        job = session.get_one(Job, ctx.job_id)
+        upload = session.get_one(Upload, ctx.upload_id)
+        if upload.axis is None:
+            raise ValueError(f"upload {ctx.upload_id} names no axis")
+        made = baselines.create(
+            session,
+            upload.axis,
+            list(job.args.get("upload_ids", [])),
+            job.args.get("feature", "rms"),
+        )
+        axis_id = made.axis_id
+    health.reassess_axis(ctx.db, axis_id)
+    alarms.evaluate(ctx.db, axis_id)
+
+
 HANDLERS: dict[str, Handler] = {
+    "baseline": baseline,
     "ae_features": ae_features,
     "compare": compare,
     "calibrate": calibrate,

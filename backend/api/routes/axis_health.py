@@ -205,10 +205,7 @@ def retire_baseline(machine: str, axis: str, baseline_id: RowId, db: DatabaseDep
 
 
 def reassess(db: Any, axis_id: int) -> None:
-    with db.read() as session:
-        ids = session.scalars(select(Upload.id).where(Upload.axis_id == axis_id)).all()
-    for uid in ids:
-        health.evaluate_upload(db, uid)
+    health.reassess_axis(db, axis_id)
     alarms.evaluate(db, axis_id)
 
 
