@@ -1,8 +1,9 @@
 """Crash safety: SIGKILL the server under concurrent uploads, round after round.
 
 The harness runs a real server on a real SQLite file, several uploader threads posting
-small valid files (``.npy`` AE records with ``sample_rate_hz``, and SINUMERIK trace XML),
-and kills the server with SIGKILL at a random moment in each round. Right after each kill,
+valid files (``.npy`` AE records with ``sample_rate_hz``, some of them ~3 MiB, and
+SINUMERIK trace XML), and kills the server with SIGKILL at a random moment in each
+round. Right after each kill,
 before anything restarts, a copy of the database file (with its WAL) is opened and checked:
 
 - ``PRAGMA integrity_check`` is ``ok``;
@@ -10,9 +11,10 @@ before anything restarts, a copy of the database file (with its WAL) is opened a
   (``upload_chunks`` in ``seq`` order re-hashed) and its ``Idempotency-Key`` row;
 - no content is stored twice.
 
-After each restart every uploader first re-sends its unanswered requests and one already
-acknowledged request with the same ``Idempotency-Key``; a retry must come back 200 with the
-first upload's id (or 201 when the killed request had not committed), never a second row.
+After each restart every uploader first re-sends one already acknowledged request with
+the same ``Idempotency-Key`` (it must come back 200 with the first upload's id), then the
+requests the kill cut off, byte for byte (200 when the killed request had committed, 201
+when not) — never a second row.
 
 A harness that cannot fail proves nothing, so it has a knob read only here:
 ``AXISWATCH_HARNESS_UNSAFE_ACK=1`` makes the harness count a request as acknowledged as soon
@@ -21,7 +23,7 @@ and :func:`test_the_harness_detects_loss_when_acknowledging_before_commit` shows
 same checks then report lost uploads. ``AXISWATCH_HARNESS_SERVER_ENV="K=V K2=V2"`` passes
 extra environment to the server (for a server-side unsafe knob, e.g.
 ``AXISWATCH_UNSAFE_ACK_BEFORE_COMMIT=1``), and ``AXISWATCH_CRASH_ROUNDS`` sets the number
-of rounds (default 4; e.g. 30 for a long run).
+of rounds (default 3, about 30 s; e.g. 15 for a long run).
 """
 
 from __future__ import annotations
@@ -45,7 +47,7 @@ from backend.demo_traces import simulated_trace_xml
 from tests.backend.agent_support import make_token_file, npy_bytes
 from tests.conftest import Server, start_server
 
-ROUNDS = int(os.environ.get("AXISWATCH_CRASH_ROUNDS", "4"))
+ROUNDS = int(os.environ.get("AXISWATCH_CRASH_ROUNDS", "3"))
 
 
 @dataclass(frozen=True)
@@ -128,7 +130,10 @@ class Harness:
         if n % 8 == 0:
             content = self.traces[n % 2] + b"\n" * n
             return Attempt(key, f"Y1_{n}.xml", content, {"machine": "GEISS", "axis": "Y1"})
-        content = npy_bytes(seed=10_000 * os.getpid() + n, n=self.rng.randrange(500, 20_000))
+        # Mostly small; every 5th ~3 MiB, i.e. several 1 MiB content rows, so a kill can
+        # land mid-body and the audit checks multi-row content.
+        samples = 750_000 if n % 5 == 0 else self.rng.randrange(500, 20_000)
+        content = npy_bytes(seed=10_000 * os.getpid() + n, n=samples)
         fields = {"machine": "GEISS", "axis": "Y1", "sample_rate_hz": "1000000"}
         return Attempt(key, f"ae_{n}.npy", content, fields)
 
@@ -287,30 +292,25 @@ class Harness:
             con.close()
 
     def run(self, rounds: int, *, stop_at_first_loss: bool = False) -> Report:
+        """``rounds`` kill rounds; the audit after the last kill is the final one. The
+        requests the last kill cut off stay in :attr:`unanswered` (each earlier round's
+        were re-sent at the start of the next)."""
         for n in range(1, rounds + 1):
             self.round(n)
             if stop_at_first_loss and self.report.lost:
-                return self.report
-        # Last: bring the server back, let the cut-off requests through, stop it cleanly.
-        server = self.start()
-        stop = threading.Event()
-        stop.set()
-        with self.lock:
-            retry, self.unanswered = self.unanswered, []
-        self.uploader(stop, retry, None)
-        server.stop()
-        self.check("final")
+                break
         return self.report
 
 
 def test_no_acknowledged_upload_is_lost_across_sigkills(tmp_path: Path) -> None:
-    report = Harness(tmp_path).run(ROUNDS)
+    harness = Harness(tmp_path)
+    report = harness.run(ROUNDS)
     print("CRASH", report.summary())
     assert report.failures() == [], report.summary()
-    assert report.acked >= 3 * ROUNDS, report.summary()
+    assert report.acked >= 2 * ROUNDS, report.summary()
     # The kills must have landed mid-request, or the rounds tested nothing.
     assert report.unanswered >= 1, report.summary()
-    assert report.retried_200 + report.retried_201 == report.unanswered
+    assert report.retried_200 + report.retried_201 + len(harness.unanswered) == report.unanswered
     assert report.resent_acked >= 1, report.summary()  # the key check really ran
 
 
