@@ -21,7 +21,7 @@ from backend.jobs.runner import JobContext
 from backend.models import AERecordRow, Job, Upload
 from backend.services import ae_store
 from backend.services.comparison import get_result, store_result
-from backend.services.downsample import minmax
+from backend.services.downsample import minmax, window
 from sim_core import ae
 
 FEATURES = "ae_features"
@@ -162,8 +162,16 @@ def get_record(session: Session, upload_id: int, index: int) -> AERecordRow:
     raise LookupError(f"record {index} out of range: upload {upload_id} has records 0..{n - 1}")
 
 
-def waveform(row: AERecordRow, max_points: int, kind: str) -> dict[str, Any]:
-    """Raw, band-passed and envelope of one record, each min/max-reduced."""
+def waveform(
+    row: AERecordRow,
+    max_points: int,
+    kind: str,
+    t_min: float | None = None,
+    t_max: float | None = None,
+) -> dict[str, Any]:
+    """Raw, band-passed and envelope of one record within ``[t_min, t_max]`` (s from the
+    trigger), each min/max-reduced. The filter runs on the whole record (zero phase, no
+    edge effects inside a zoomed window)."""
     x = ae_store.samples(row)
     fs = row.sample_rate_hz
     t = (np.arange(x.size) - row.pretrigger) / fs
@@ -174,10 +182,11 @@ def waveform(row: AERecordRow, max_points: int, kind: str) -> dict[str, Any]:
         "record": row.index,
         "fs_hz": fs,
         "n": int(x.size),
-        "band_hz": list(ae.effective_band(fs)),
+        "band_hz": list(ae.effective_band(fs, low, high)),
     }
+    part = window(t, t_min, t_max)
     for name, y in (("raw", x), ("filtered", filtered), ("envelope", env)):
-        t_d, y_d = minmax(t, y, max_points)
+        t_d, y_d = minmax(t[part], y[part], max_points)
         out[name] = {"t": t_d.tolist(), "v": y_d.tolist()}
     return out
 

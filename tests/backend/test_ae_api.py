@@ -77,6 +77,11 @@ def test_waveform_and_spectrum(client: httpx.Client, tiepie: dict) -> None:
     spec = client.get(f"/api/v1/uploads/{uid}/spectrum", params={"max_points": 1000}).json()
     assert spec["nf"] == 131072
     assert len(spec["bands"]) == 10  # 0..500 kHz in 50 kHz bands
+    zoom = client.get(
+        f"/api/v1/uploads/{uid}/waveform",
+        params={"t_min": 0.01, "t_max": 0.011, "max_points": 100_000},
+    ).json()
+    assert len(zoom["raw"]["t"]) == pytest.approx(1000, abs=3)  # 1 ms at 1 MHz
     missing = client.get(f"/api/v1/uploads/{uid}/waveform", params={"record": 5})
     assert missing.status_code == 404
     assert "out of range" in missing.json()["detail"]

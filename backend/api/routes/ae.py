@@ -50,12 +50,18 @@ def features(upload_id: RowId, session: ReadSessionDep) -> dict[str, Any]:
 
 @router.get("/{upload_id}/waveform")
 def waveform(
-    upload_id: RowId, session: ReadSessionDep, record: RecordQ = 0, max_points: PointsQ = 4000
+    upload_id: RowId,
+    session: ReadSessionDep,
+    record: RecordQ = 0,
+    max_points: PointsQ = 4000,
+    t_min: float | None = None,
+    t_max: float | None = None,
 ) -> dict[str, Any]:
     """Raw, band-passed and envelope (V) of one record, min/max-downsampled; t in s from
-    the trigger (negative in the pre-trigger)."""
+    the trigger (negative in the pre-trigger); ``t_min``/``t_max`` zoom in (re-fetch)."""
     row = _record(session, upload_id, record)
-    return ae_features.waveform(row, max_points, _upload(session, upload_id).kind)
+    kind = _upload(session, upload_id).kind
+    return ae_features.waveform(row, max_points, kind, t_min, t_max)
 
 
 @router.get("/{upload_id}/spectrum")
