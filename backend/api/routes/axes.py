@@ -43,6 +43,21 @@ class ParameterSetOut(BaseModel):
     )
     fit: dict[str, Any]
 
+    @classmethod
+    def of(cls, s: ParameterSet) -> ParameterSetOut:
+        return cls(
+            id=s.id,
+            name=s.name,
+            source=s.source,
+            is_reference=s.is_reference,
+            upload_id=s.upload_id,
+            model_version=s.model_version,
+            created_at=s.created_at,
+            values=s.values,
+            ci95=s.ci,
+            fit=s.fit,
+        )
+
 
 class ParameterHistoryOut(BaseModel):
     machine: str
@@ -107,21 +122,7 @@ def parameter_history(machine: str, axis: str, session: ReadSessionDep) -> Param
         machine=machine,
         axis=axis,
         preset=preset,
-        sets=[
-            ParameterSetOut(
-                id=s.id,
-                name=s.name,
-                source=s.source,
-                is_reference=s.is_reference,
-                upload_id=s.upload_id,
-                model_version=s.model_version,
-                created_at=s.created_at,
-                values=s.values,
-                ci95=s.ci,
-                fit=s.fit,
-            )
-            for s in sets
-        ],
+        sets=[ParameterSetOut.of(s) for s in sets],
     )
 
 
@@ -154,15 +155,4 @@ def save_parameters(
         )
         session.add(s)
         session.flush()
-        return ParameterSetOut(
-            id=s.id,
-            name=s.name,
-            source=s.source,
-            is_reference=s.is_reference,
-            upload_id=s.upload_id,
-            model_version=s.model_version,
-            created_at=s.created_at,
-            values=s.values,
-            ci95=s.ci,
-            fit=s.fit,
-        )
+        return ParameterSetOut.of(s)
