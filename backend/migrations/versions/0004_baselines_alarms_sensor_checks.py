@@ -8,7 +8,6 @@ Create Date: 2026-12-14 02:21:58.364563
 import sqlalchemy as sa
 from alembic import op
 
-
 revision = "0004"
 down_revision = "0003"
 branch_labels = None

@@ -8,7 +8,6 @@ Create Date: 2026-12-14 02:26:59.006405
 import sqlalchemy as sa
 from alembic import op
 
-
 revision = "0005"
 down_revision = "0004"
 branch_labels = None
