@@ -113,6 +113,7 @@ class Harness:
         self.acked: dict[str, tuple[Attempt, int | None]] = {}  # key -> (attempt, upload id)
         self.unanswered: list[Attempt] = []
         self.lock = threading.Lock()
+        self.answered = threading.Event()  # a 2xx arrived in this round
         self.counter = 0
         self.url = ""
         self.token = ""
@@ -178,6 +179,7 @@ class Harness:
                 else:
                     self.report.retried_201 += 1
             self.acked[attempt.key] = (attempt, int(body["id"]))
+        self.answered.set()
 
     def uploader(self, stop: threading.Event, retry: list[Attempt], resend: Attempt | None) -> None:
         with httpx.Client(timeout=20) as client:
@@ -228,9 +230,13 @@ class Harness:
                     target=self.uploader, args=(stop, retry[i :: self.uploaders], resend)
                 )
             )
+        self.answered.clear()
         for t in threads:
             t.start()
-        time.sleep(self.rng.uniform(1.5, 3.0))  # a random moment mid-traffic
+        # Traffic first (a loaded machine can take seconds for the first answer), then a
+        # random moment in it.
+        self.answered.wait(timeout=60)
+        time.sleep(self.rng.uniform(0.3, 2.0))
         # No new request after this; the ones in flight are cut off by the kill.
         stop.set()
         server.process.send_signal(signal.SIGKILL)
