@@ -9,6 +9,8 @@ foreign keys on, a busy timeout, and every write transaction started with
 
 from __future__ import annotations
 
+import contextlib
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -62,11 +64,15 @@ class Database:
         self._read = sessionmaker(
             self.engine.execution_options(**{READ_ONLY: True}), expire_on_commit=False
         )
+        # SQLite has one writer at a time: writers of this process queue here, in order,
+        # instead of spinning in SQLite's busy handler (which gives up after the busy
+        # timeout with "database is locked" when a big upload holds the write lock long).
+        self._writer = threading.RLock() if url.startswith("sqlite") else None
 
     @contextmanager
     def write(self) -> Iterator[Session]:
         """A write transaction (``BEGIN IMMEDIATE`` on SQLite), committed on success."""
-        with self._write.begin() as session:
+        with self._writer or contextlib.nullcontext(), self._write.begin() as session:
             yield session
 
     @contextmanager

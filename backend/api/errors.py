@@ -6,6 +6,7 @@ from fastapi import FastAPI, Request
 from fastapi.encoders import jsonable_encoder
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from sqlalchemy.exc import OperationalError
 from starlette.exceptions import HTTPException
 
 from backend.ingest.errors import IngestError
@@ -35,6 +36,16 @@ def install(app: FastAPI) -> None:
         response = error_body(exc.status_code, str(exc.detail))
         for name, value in (exc.headers or {}).items():  # e.g. Retry-After, WWW-Authenticate
             response.headers[name] = value
+        return response
+
+    @app.exception_handler(OperationalError)
+    async def _database_busy(_: Request, exc: OperationalError) -> JSONResponse:
+        # Another process (an admin command, a backup) held the database past the busy
+        # timeout: a temporary condition, so say when to come back. Anything else is a bug.
+        if "locked" not in str(exc.orig) and "busy" not in str(exc.orig):
+            raise exc
+        response = error_body(503, "the database is busy; retry shortly")
+        response.headers["Retry-After"] = "2"
         return response
 
     @app.exception_handler(RequestValidationError)
