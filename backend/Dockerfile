@@ -8,7 +8,8 @@ COPY backend ./backend
 COPY sim_core ./sim_core
 COPY frontend ./frontend
 # Compile the jitted kernels once into the image (a cold compile takes 6-25 s).
-RUN pip install . && python -c "import sim_core, sim_core.ae; sim_core.warm_up(); sim_core.ae.warm_up()" \
+# The plant extra (PostgreSQL driver, Dramatiq) lets the same image run the plant profile.
+RUN pip install ".[plant]" && python -c "import sim_core, sim_core.ae; sim_core.warm_up(); sim_core.ae.warm_up()" \
     && useradd --system --uid 10001 axiswatch && mkdir /data && chown axiswatch /data
 USER axiswatch
 VOLUME ["/data"]

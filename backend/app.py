@@ -29,6 +29,10 @@ from backend.api.routes import viewer as viewer_routes
 from backend.auth.ratelimit import RateLimiter
 from backend.db import Database
 from backend.jobs.runner import Handler, JobRunner
+from backend.observability import metrics
+from backend.observability import routes as operations
+from backend.observability.logs import use_json
+from backend.observability.requests import RequestMiddleware
 from backend.settings import Settings, get_settings
 from backend.storage import spool
 from backend.viewer import Viewer
@@ -43,6 +47,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        if settings.log_format == "json":
+            use_json()
         settings.data_dir.mkdir(parents=True, exist_ok=True)
         migrations.upgrade(db.engine)
         swept = spool.sweep(settings.spool_dir)
@@ -71,11 +77,23 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.db = db
     app.state.viewer = None
-    app.state.runner = JobRunner(db, job_handlers(), warm_up=warm_up)
+    broker_depth = None
+    if settings.queue_url:  # plant mode: `axiswatch worker` processes run the jobs
+        from backend.queue.broker import make_broker, queue_depth
+        from backend.queue.dispatcher import QueueDispatcher
+
+        broker = make_broker(settings.queue_url, settings.queue_namespace)
+        app.state.runner = QueueDispatcher(db, broker)
+        broker_depth = lambda: queue_depth(broker)  # noqa: E731
+    else:
+        app.state.runner = JobRunner(db, job_handlers(), warm_up=warm_up)
+    app.state.metrics_registry = metrics.app_registry(db, broker_depth)
     errors.install(app)
 
     app.state.login_limiter = RateLimiter(settings.login_rate_per_minute, window_s=60.0)
     security_headers.install(app)
+    # Added last, so outermost: the request id covers every other middleware's responses.
+    app.add_middleware(RequestMiddleware, access_log=settings.log_format == "json")
 
     api = APIRouter(prefix="/api/v1")
     # Open: liveness and logging in. Uploads declare their roles per route.
@@ -86,6 +104,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for module in (machines, jobs, axes, simulate, ae, axis_health, alarms, viewer_routes):
         api.include_router(module.router, dependencies=[RequireViewer])
     app.include_router(api)
+    app.include_router(operations.router)
     app.include_router(viewer_routes.client_router)
     app.include_router(frontend.router)
     app.mount("/static", StaticFiles(directory=frontend.FRONTEND_DIR), name="static")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from backend.commands import accounts, agent, backup, serve, simulate, upload
+from backend.commands import accounts, agent, backup, migrate_db, serve, simulate, upload, worker
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -12,7 +12,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="axiswatch", description="AxisWatch: condition monitoring for CNC feed drives."
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    for command in (serve, simulate, accounts, agent, upload, backup):
+    for command in (serve, simulate, accounts, agent, upload, backup, worker, migrate_db):
         command.add_parser(sub)
     return parser
 

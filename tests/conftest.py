@@ -7,7 +7,9 @@ import socket
 import subprocess
 import sys
 import time
+import uuid
 from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,14 +30,15 @@ PASSWORD = "correct horse battery staple"
 ROLES = ("admin", "engineer", "viewer")  # one user of each, named like the role
 
 
-def create_users(data_dir: Path) -> None:
-    """The test users, written straight into the data dir's database before the server runs."""
+def create_users(data_dir: Path, database_url: str | None = None) -> None:
+    """The test users, written straight into the server's database before it runs (the data
+    dir's SQLite file unless ``database_url`` names another)."""
     from backend import migrations
     from backend.api.routes.auth import create_user
     from backend.db import Database
 
     data_dir.mkdir(parents=True, exist_ok=True)
-    db = Database(f"sqlite:///{data_dir / 'axiswatch.db'}")
+    db = Database(database_url or f"sqlite:///{data_dir / 'axiswatch.db'}")
     migrations.upgrade(db.engine)
     for role in ROLES:
         create_user(db, role, PASSWORD, role)
@@ -70,6 +73,7 @@ class Server:
     data_dir: Path
     process: subprocess.Popen[bytes]
     log_path: Path
+    database_url: str | None = None  # None: the SQLite file in data_dir
 
     def client(self, username: str = "admin", timeout: float = 60.0) -> httpx.Client:
         return login(self.url, username, timeout)
@@ -100,7 +104,11 @@ def start_server(
 ) -> Server:
     """Run ``axiswatch serve`` in a child process and wait until /api/v1/health answers."""
     port = free_port()
-    if not (data_dir / "axiswatch.db").exists():
+    database_url = (env or {}).get("AXISWATCH_DATABASE_URL")
+    if database_url:
+        if not data_dir.exists():  # a first start on this (fresh) database
+            create_users(data_dir, database_url)
+    elif not (data_dir / "axiswatch.db").exists():
         create_users(data_dir)
     log_path = data_dir.parent / f"server-{port}.log"
     args = [
@@ -122,7 +130,7 @@ def start_server(
         process = subprocess.Popen(
             args, stdout=log, stderr=subprocess.STDOUT, cwd=REPO, env=child_env
         )
-    server = Server(f"http://127.0.0.1:{port}", data_dir, process, log_path)
+    server = Server(f"http://127.0.0.1:{port}", data_dir, process, log_path, database_url)
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if process.poll() is not None:
@@ -154,3 +162,54 @@ def client(server: Server) -> Iterator[httpx.Client]:
     """Logged in as admin (every role's routes)."""
     with server.client() as c:
         yield c
+
+
+# PostgreSQL (127.0.0.1:5432 here): each test session makes its own database and drops it.
+POSTGRES_ADMIN_URL = os.environ.get(
+    "AXISWATCH_TEST_POSTGRES", "postgresql+psycopg://postgres@127.0.0.1:5432/postgres"
+)
+
+
+@contextmanager
+def postgres_database() -> Iterator[str]:
+    """A new empty database ``axiswatch_test_<random>``; its URL, dropped afterwards.
+
+    Skips when no server answers, unless ``AXISWATCH_REQUIRE_POSTGRES=1`` (CI), then fails.
+    """
+    from sqlalchemy import create_engine, text
+
+    name = f"axiswatch_test_{uuid.uuid4().hex[:12]}"
+    admin = create_engine(POSTGRES_ADMIN_URL, isolation_level="AUTOCOMMIT")
+    try:
+        with admin.connect() as conn:
+            conn.execute(text(f'CREATE DATABASE "{name}"'))
+    except Exception as exc:
+        admin.dispose()
+        reason = f"PostgreSQL not reachable at {POSTGRES_ADMIN_URL} ({type(exc).__name__})"
+        if os.environ.get("AXISWATCH_REQUIRE_POSTGRES") == "1":
+            pytest.fail(f"{reason}; AXISWATCH_REQUIRE_POSTGRES=1 requires it")
+        pytest.skip(f"{reason}; set AXISWATCH_TEST_POSTGRES to an admin URL to run these")
+    try:
+        yield POSTGRES_ADMIN_URL.rsplit("/", 1)[0] + f"/{name}"
+    finally:
+        with admin.connect() as conn:
+            conn.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+        admin.dispose()
+
+
+@pytest.fixture(scope="session")
+def pg_url() -> Iterator[str]:
+    """An empty PostgreSQL database for the session."""
+    with postgres_database() as url:
+        yield url
+
+
+@pytest.fixture(scope="session")
+def pg_server(tmp_path_factory: pytest.TempPathFactory, pg_url: str) -> Iterator[Server]:
+    """The demo server again, on PostgreSQL (the API tests re-run against it)."""
+    srv = start_server(
+        tmp_path_factory.mktemp("axiswatch-pg") / "data",
+        env={"AXISWATCH_DATABASE_URL": pg_url, "AXISWATCH_LOGIN_RATE_PER_MINUTE": "10000"},
+    )
+    yield srv
+    srv.stop()

@@ -20,6 +20,7 @@ from sqlalchemy import select, update
 from backend.db import Database
 from backend.ingest.errors import IngestError
 from backend.models import Job, Upload, utcnow
+from backend.observability import metrics
 
 log = logging.getLogger(__name__)
 
@@ -123,8 +124,14 @@ class JobRunner:
 
     def _claim(self) -> JobContext | None:
         with self.db.write() as session:
+            # SKIP LOCKED: several runners on PostgreSQL never wait on, or take, the same row
+            # (SQLite ignores it; BEGIN IMMEDIATE already serialises writers there).
             job = session.scalar(
-                select(Job).where(Job.status == "queued").order_by(Job.id).limit(1)
+                select(Job)
+                .where(Job.status == "queued")
+                .order_by(Job.id)
+                .limit(1)
+                .with_for_update(skip_locked=True)
             )
             if job is None:
                 return None
@@ -136,6 +143,10 @@ class JobRunner:
             upload = session.get_one(Upload, job.upload_id)
             upload.status = "processing"
             return JobContext(self.db, job.id, job.upload_id, job.kind)
+
+    def run_claimed(self, ctx: JobContext) -> None:
+        """Run a job claimed elsewhere (a queue worker) and record its outcome."""
+        self._run(ctx)
 
     def _run(self, ctx: JobContext) -> None:
         handler = self.handlers.get(ctx.kind)
@@ -151,6 +162,7 @@ class JobRunner:
             log.error("job %d (%s) crashed:\n%s", ctx.job_id, ctx.kind, traceback.format_exc())
             error = f"{type(exc).__name__}: {exc}"
         self._finish(ctx, error)
+        metrics.observe_job(ctx.kind, time.monotonic() - started, ok=error is None)
         log.info(
             "job %d %s for upload %d %s in %.2f s",
             ctx.job_id,

@@ -1,0 +1,128 @@
+"""The upload, trace, AE, health and auth API tests again, on PostgreSQL.
+
+The same test functions, collected here with ``server`` pointing at a server whose
+``AXISWATCH_DATABASE_URL`` is a fresh PostgreSQL database (``pg_server`` in conftest). The
+helpers that read the SQLite file straight are swapped for ones that read PostgreSQL. Skips
+without a PostgreSQL server unless ``AXISWATCH_REQUIRE_POSTGRES=1``.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from collections.abc import Iterator
+from types import ModuleType
+
+import httpx
+import pytest
+from sqlalchemy import create_engine, text
+
+from tests.backend import test_ae_api, test_auth, test_health_api, test_traces, test_uploads
+from tests.backend.test_ae_api import tiepie  # noqa: F401  (module fixtures, used here)
+from tests.backend.test_health_api import z_history  # noqa: F401
+from tests.backend.test_traces import sample_upload  # noqa: F401
+from tests.conftest import REPO, Server
+
+# Tests that need a server of their own (a strict login limit, the loopback viewer) or the
+# data dir's SQLite file from a CLI; the token CLI is tested on PostgreSQL below instead.
+NOT_HERE = {
+    "test_logins_are_rate_limited",
+    "test_local_viewer_reads_from_loopback_only",
+    "test_uploader_token_scope_and_revocation",
+}
+MODULES: tuple[ModuleType, ...] = (
+    test_uploads,
+    test_traces,
+    test_ae_api,
+    test_health_api,
+    test_auth,
+)
+
+
+def _collect() -> dict[str, object]:
+    found: dict[str, object] = {}
+    for module in MODULES:
+        for name, obj in vars(module).items():
+            if name.startswith("test_") and callable(obj) and name not in NOT_HERE:
+                assert name not in found, f"{name} is in two modules"
+                found[name] = obj
+    return found
+
+
+globals().update(_collect())
+
+
+@pytest.fixture(scope="module")
+def server(pg_server: Server) -> Iterator[Server]:
+    """Every collected test's ``server`` (and so ``client``) is the PostgreSQL one."""
+    engine = create_engine(pg_server.database_url or "")
+
+    def db_counts(srv: Server) -> tuple[int, int]:
+        with engine.connect() as conn:
+            uploads = conn.execute(text("SELECT count(*) FROM uploads")).scalar_one()
+            chunks = conn.execute(text("SELECT count(*) FROM upload_chunks")).scalar_one()
+        return int(uploads), int(chunks)
+
+    def stored_bytes(srv: Server, upload_id: int) -> bytes:
+        with engine.connect() as conn:
+            rows = conn.execute(
+                text("SELECT data FROM upload_chunks WHERE upload_id = :u ORDER BY seq"),
+                {"u": upload_id},
+            ).all()
+        return b"".join(bytes(r[0]) for r in rows)
+
+    with pytest.MonkeyPatch.context() as mp:
+        for module in (test_uploads, test_traces, test_ae_api):
+            mp.setattr(module, "db_counts", db_counts)
+        mp.setattr(test_uploads, "stored_bytes", stored_bytes)
+        yield pg_server
+    engine.dispose()
+
+
+def test_the_server_really_runs_on_postgresql(server: Server) -> None:
+    assert server.database_url and server.database_url.startswith("postgresql")
+    assert not server.db_path.exists(), "a SQLite file appeared beside a PostgreSQL server"
+    engine = create_engine(server.database_url)
+    with engine.connect() as conn:
+        users = set(conn.execute(text("SELECT username FROM users")).scalars())
+        assert {"admin", "engineer", "viewer"} <= users
+        revision = conn.execute(text("SELECT version_num FROM alembic_version")).scalar_one()
+    engine.dispose()
+    from alembic.script import ScriptDirectory
+
+    from backend.migrations import alembic_config
+
+    assert revision == ScriptDirectory.from_config(alembic_config()).get_current_head()
+
+
+def test_uploader_token_from_the_cli_on_postgresql(server: Server) -> None:
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "backend.cli",
+            "token",
+            "create",
+            "--data-dir",
+            str(server.data_dir),
+            "--role",
+            "uploader",
+            "--machine",
+            "GEISS",
+            "--name",
+            "PC-PG",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=120,
+        env={**os.environ, "AXISWATCH_DATABASE_URL": server.database_url or ""},
+    )
+    assert result.returncode == 0, result.stderr
+    token = result.stdout.strip().splitlines()[-1]
+    response = httpx.get(
+        server.url + "/api/v1/uploads", headers={"Authorization": f"Bearer {token}"}, timeout=30
+    )
+    # An uploader token may not read the list; what matters is that it is known (not 401).
+    assert response.status_code in (200, 403), response.text
