@@ -84,6 +84,8 @@ def install(db: Database, settings: Settings) -> None:
             machine.axes = geiss_axes()
             session.add(machine)
             log.info("created demo machine %s with axes %s", MACHINE_NAME, ", ".join(GEISS_AXES))
+    if not settings.demo_uploads:
+        return
     created = 0
     ids: dict[str, int] = {}
     for filename, content, meta, after in demo_uploads():

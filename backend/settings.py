@@ -31,6 +31,8 @@ class Settings(BaseSettings):
         None, description="SQLAlchemy URL; default: SQLite file axiswatch.db in data_dir"
     )
     demo: bool = False
+    # With demo: also the generated demo uploads (off: only the GEISS machine, e.g. for tests).
+    demo_uploads: bool = True
     # 2 GiB: a 10-million-sample float64 AE capture is 80 MB, an hour-long 2 ms trace
     # with ten signals ~100 MB of XML; the limit is a guard, not a size target.
     max_upload_bytes: int = Field(2048 * MiB, ge=1)

@@ -133,10 +133,10 @@ def test_bad_baseline_and_rules_are_422(client: httpx.Client, z_history: dict) -
 
 def test_sensor_checks_raise_the_fault_probability(client: httpx.Client) -> None:
     first = client.post(
-        "/api/v1/machines/GEISS/axes/X/sensor-checks", json={"amplitude_v": 1.0, "duration_s": 2e-3}
+        "/api/v1/machines/GEISS/axes/C/sensor-checks", json={"amplitude_v": 1.0, "duration_s": 2e-3}
     ).json()
     weak = client.post(
-        "/api/v1/machines/GEISS/axes/X/sensor-checks",
+        "/api/v1/machines/GEISS/axes/C/sensor-checks",
         json={"amplitude_v": 0.45, "duration_s": 1.1e-3},
     ).json()
     assert weak["p_faulty"] > first["p_faulty"]

@@ -38,7 +38,8 @@ def test_dashboard_lists_the_demo_axes_and_draws_a_plotly_chart(server: Server, 
 
     uploads = page.locator("#upload-table tbody tr")
     assert uploads.count() >= 1
-    assert "demo data" in page.locator("#upload-table").inner_text()
+    # (the table shows the newest uploads; the session server has test uploads on top)
+    assert "demo data" in page.locator("#view").inner_text()
     assert "ok" in page.locator("#health").inner_text()
 
 

@@ -84,10 +84,15 @@ export async function render(root, ctx) {
       });
     }).catch((e) => boxes.wave.replaceChildren(errorNotice(e, "Waveform"))),
     api.spectrum(upload.id, rec?.index ?? record).then((s) => spec.draw(spectrumChart(s))).catch((e) => boxes.spec.replaceChildren(errorNotice(e, "Spectrum"))),
-    api.aePosition(upload.id, rec?.index ?? record).then(async (p) => {
-      await along.draw(aeAlongScrew(p, rec?.hits || []));
-      enable3d(show3d, upload, p, rec?.hits || [], msg);
-    }).catch((e) => boxes.along.replaceChildren(errorNotice(e, "AE along the screw"))),
+    // The nut's position needs the upload's direction and feed: without them, say so.
+    (upload.direction && upload.feed_mm_min
+      ? api.aePosition(upload.id, rec?.index ?? record).then(async (p) => {
+        await along.draw(aeAlongScrew(p, rec?.hits || []));
+        enable3d(show3d, upload, p, rec?.hits || [], msg);
+      }).catch((e) => boxes.along.replaceChildren(errorNotice(e, "AE along the screw")))
+      : Promise.resolve(boxes.along.replaceChildren(notice(
+        "This upload has no direction and feed: the nut position along the screw is unknown "
+        + "(set them in Uploads → edit).", "muted")))),
     drawTrend(),
     drawHealth(),
   ]);

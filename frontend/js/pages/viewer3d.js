@@ -10,7 +10,9 @@ export async function render(root, ctx) {
   const status = el("p", { id: "viewer-status", class: "muted", role: "status" }, "Connecting to the 3D viewer…");
   const message = el("div", { id: "viewer-message", "aria-live": "polite" });
   const [uploads, state] = await Promise.all([api.uploads({ limit: 200 }), optional(api.viewer()).catch(() => null)]);
-  const traces = uploads.filter((u) => u.kind.includes("trace"));
+  // SINUMERIK traces first: they carry the position signals the scene moves by.
+  const traces = uploads.filter((u) => u.kind.includes("trace"))
+    .sort((a, b) => (a.kind === "sinumerik_trace" ? 0 : 1) - (b.kind === "sinumerik_trace" ? 0 : 1));
 
   const tracePick = select(traces.map((u) => [u.id, `#${u.id} ${u.machine} ${u.axis ?? ""} ${u.original_filename}`]), ctx.query.upload || traces[0]?.id, { id: "viewer-trace" });
   const showTrace = el("button", { type: "button", onclick: () => run(message, () => api.viewerTrace(Number(tracePick.value)), "Trace loaded") }, "Show trace");
