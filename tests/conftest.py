@@ -100,9 +100,19 @@ class Server:
 
 
 def start_server(
-    data_dir: Path, *, demo: bool = True, env: dict[str, str] | None = None, timeout_s: float = 90.0
+    data_dir: Path,
+    *,
+    demo: bool = True,
+    demo_uploads: bool = False,
+    env: dict[str, str] | None = None,
+    timeout_s: float = 90.0,
 ) -> Server:
-    """Run ``axiswatch serve`` in a child process and wait until /api/v1/health answers."""
+    """Run ``axiswatch serve`` in a child process and wait until /api/v1/health answers.
+
+    ``demo`` creates the GEISS machine; its generated uploads (and their jobs, seconds of
+    work per start) only with ``demo_uploads`` — the shared session server has them.
+    """
+    env = {**(env or {}), "AXISWATCH_DEMO_UPLOADS": "1" if demo_uploads else "0"}
     port = free_port()
     database_url = (env or {}).get("AXISWATCH_DATABASE_URL")
     if database_url:
@@ -151,6 +161,7 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
     # Many logins from one address in a test run; the limit itself is tested separately.
     srv = start_server(
         tmp_path_factory.mktemp("axiswatch") / "data",
+        demo_uploads=True,
         env={"AXISWATCH_LOGIN_RATE_PER_MINUTE": "10000"},
     )
     yield srv
@@ -209,6 +220,7 @@ def pg_server(tmp_path_factory: pytest.TempPathFactory, pg_url: str) -> Iterator
     """The demo server again, on PostgreSQL (the API tests re-run against it)."""
     srv = start_server(
         tmp_path_factory.mktemp("axiswatch-pg") / "data",
+        demo_uploads=True,
         env={"AXISWATCH_DATABASE_URL": pg_url, "AXISWATCH_LOGIN_RATE_PER_MINUTE": "10000"},
     )
     yield srv
