@@ -34,7 +34,7 @@ from backend.observability import routes as operations
 from backend.observability.logs import use_json
 from backend.observability.requests import RequestMiddleware
 from backend.settings import Settings, get_settings
-from backend.storage import spool
+from backend.storage import single_writer, spool
 from backend.viewer import Viewer
 
 log = logging.getLogger("axiswatch")
@@ -50,6 +50,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         if settings.log_format == "json":
             use_json()
         settings.data_dir.mkdir(parents=True, exist_ok=True)
+        lock = single_writer.claim(settings.data_dir) if db.url.startswith("sqlite") else None
         migrations.upgrade(db.engine)
         swept = spool.sweep(settings.spool_dir)
         if swept:
@@ -67,6 +68,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             app.state.viewer = None
         app.state.runner.stop()
         db.dispose()
+        if lock is not None:
+            lock.close()
 
     app = FastAPI(
         title="AxisWatch",
