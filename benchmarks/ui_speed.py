@@ -130,16 +130,9 @@ def main() -> None:
 
 
 def run(url: str, args: argparse.Namespace) -> None:
-    login = httpx.post(
-        url + "/api/v1/auth/login", json={"username": "bench", "password": PASSWORD}
-    ).json()
-    client = httpx.Client(
-        base_url=url,
-        timeout=600,
-        cookies=httpx.Cookies(),
-        headers={"X-CSRF-Token": login["csrf_token"]},
-    )
-    client.post("/api/v1/auth/login", json={"username": "bench", "password": PASSWORD})
+    client = httpx.Client(base_url=url, timeout=600)
+    login = client.post("/api/v1/auth/login", json={"username": "bench", "password": PASSWORD})
+    client.headers["X-CSRF-Token"] = login.json()["csrf_token"]
     t0 = time.perf_counter()
     xml = long_trace(args.hours)
     print(
