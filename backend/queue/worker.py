@@ -13,13 +13,16 @@ import os
 import signal
 import socket
 import threading
+import time
 from dataclasses import dataclass
 from types import FrameType
 
 import dramatiq
+from sqlalchemy import select
 
 from backend.db import Database
 from backend.jobs.runner import JobRunner
+from backend.models import Job
 from backend.queue import broker as broker_mod
 from backend.queue.leases import claim, job_lock, reap, require_postgres
 from backend.settings import Settings
@@ -27,6 +30,8 @@ from backend.settings import Settings
 log = logging.getLogger(__name__)
 
 REAP_INTERVAL_S = 5.0
+LOCK_TRIES = 20
+LOCK_RETRY_S = 0.1
 
 
 @dataclass
@@ -43,15 +48,27 @@ def process_job(job_id: int) -> None:
     """The actor: run job ``job_id`` unless another worker has it or it is no longer queued."""
     if _state is None:
         raise RuntimeError("process_job runs only inside axiswatch worker")
-    with job_lock(_state.db, job_id) as locked:
-        if not locked:
+    # A busy lock on a *queued* row is a reaper's momentary check, not an owner: try again
+    # shortly rather than drop the message (the dispatcher would re-send it only minutes later).
+    for _ in range(LOCK_TRIES):
+        with job_lock(_state.db, job_id) as locked:
+            if locked:
+                ctx = claim(_state.db, job_id, _state.name)
+                if ctx is None:
+                    log.info("job %d is no longer queued; skipped (duplicate message)", job_id)
+                else:
+                    _state.runner.run_claimed(ctx)
+                return
+        if not _is_queued(_state.db, job_id):
             log.info("job %d is held by another worker; skipped", job_id)
             return
-        ctx = claim(_state.db, job_id, _state.name)
-        if ctx is None:
-            log.info("job %d is no longer queued; skipped (duplicate message)", job_id)
-            return
-        _state.runner.run_claimed(ctx)
+        time.sleep(LOCK_RETRY_S)
+    log.warning("job %d stayed locked while queued; left for the dispatcher to re-send", job_id)
+
+
+def _is_queued(db: Database, job_id: int) -> bool:
+    with db.read() as session:
+        return session.scalar(select(Job.status).where(Job.id == job_id)) == "queued"
 
 
 def run(settings: Settings, *, threads: int = 1, name: str | None = None) -> int:
