@@ -139,17 +139,8 @@ def demo_uploads() -> list[DemoFile]:
         ),
     ]
     for name, when, overrides, seed, after in traces:
-        meta = uploads.UploadMeta(
-            machine=MACHINE_NAME,
-            axis="Y1",
-            direction="+",
-            feed_m_s=10000 * uploads.MM_PER_MIN,
-            recorded_at=when,
-            label=DEMO_LABEL,
-            is_demo=True,
-        )
         xml = simulated_trace_xml("Y1", overrides=overrides, seed=seed, start_time=when)
-        files.append((name, xml, meta, after))
+        files.append((name, xml, _y1_meta(when), after))
     files += ae_series()
     y2 = uploads.UploadMeta(
         machine=MACHINE_NAME,
@@ -179,15 +170,16 @@ def ae_series() -> list[DemoFile]:
         after: list[tuple[str, dict[str, Any]]] = []
         if k == len(healthy) - 1:  # once all three are in: the baseline, from their features
             after = [("baseline", {"upload_names": healthy})]
-        files.append((name, ae_capture_csv(10000, 10 + k), _y1_ae_meta(when), after))
+        files.append((name, ae_capture_csv(10000, 10 + k), _y1_meta(when), after))
     for month, factor in enumerate(WEAR, start=2):
         when = datetime(2026, month, 15, 8, 0, tzinfo=UTC)
         name = f"DEMO-Y1_plus_10000mm_min_AE_{when:%Y-%m-%d}.csv"
-        files.append((name, ae_capture_csv(10000, 20 + month, wear=factor), _y1_ae_meta(when), []))
+        files.append((name, ae_capture_csv(10000, 20 + month, wear=factor), _y1_meta(when), []))
     return files
 
 
-def _y1_ae_meta(when: datetime) -> uploads.UploadMeta:
+def _y1_meta(when: datetime) -> uploads.UploadMeta:
+    """Y1, direction +, 10000 mm/min: how every demo trace and Y1 capture was taken."""
     return uploads.UploadMeta(
         machine=MACHINE_NAME,
         axis="Y1",
