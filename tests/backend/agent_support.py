@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import io
 import os
 import sqlite3
@@ -15,35 +14,47 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[2]
 
 
-def token_command_exists() -> bool:
-    """True once the server has ``axiswatch token create`` (authentication is being added)."""
-    from backend.cli import build_parser
-
-    try:
-        with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):
-            build_parser().parse_args(["token", "create", "--help"])
-    except SystemExit as exc:  # --help exits 0, an unknown command exits 2
-        return exc.code == 0
-    return True
+def cli_token(
+    data_dir: Path,
+    *,
+    role: str = "uploader",
+    machine: str | None = "GEISS",
+    name: str = "",
+    env: dict[str, str] | None = None,
+) -> str:
+    """A token from ``axiswatch token create`` (the token is the last line it prints)."""
+    args = [
+        sys.executable,
+        "-m",
+        "backend.cli",
+        "token",
+        "create",
+        "--data-dir",
+        str(data_dir),
+        "--role",
+        role,
+        "--name",
+        name or f"tests-{role}",
+    ]
+    if machine is not None:
+        args += ["--machine", machine]
+    out = subprocess.run(
+        args,
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, **(env or {})},
+    )
+    assert out.returncode == 0, out.stderr
+    return out.stdout.strip().splitlines()[-1].strip()
 
 
 def make_token_file(
     data_dir: Path, dest: Path, *, machine: str | None = "GEISS", role: str = "uploader"
 ) -> Path:
-    """Write a token for ``role`` (scoped to ``machine``) to ``dest``: a real one from
-    ``axiswatch token create`` when the command exists, a placeholder before that (the
-    server then accepts unauthenticated requests and ignores the header)."""
-    token = "no-auth-yet-placeholder"
-    if token_command_exists():
-        args = [sys.executable, "-m", "backend.cli", "token", "create"]
-        args += ["--data-dir", str(data_dir), "--role", role, "--name", f"tests-{role}"]
-        if machine is not None:
-            args += ["--machine", machine]
-        out = subprocess.run(
-            args, cwd=REPO, capture_output=True, text=True, check=True, env={**os.environ}
-        )
-        token = out.stdout.strip().splitlines()[-1].strip()
-    dest.write_text(token + "\n", encoding="utf-8")
+    """Write a token for ``role`` (scoped to ``machine``) to ``dest``."""
+    dest.write_text(cli_token(data_dir, role=role, machine=machine) + "\n", encoding="utf-8")
     return dest
 
 

@@ -223,10 +223,6 @@ def test_a_refused_token_keeps_files_queued_until_the_token_file_is_fixed(
 ) -> None:
     """401/403 is the operator's to fix, not the file's fault: nothing is dropped, and a
     corrected token file is picked up without a restart."""
-    from tests.backend.agent_support import token_command_exists
-
-    if not token_command_exists():
-        pytest.skip("the server has no authentication yet")
     watch, state, token = setup
     good = token.read_text()
     token.write_text("not-a-valid-token-at-all\n")

@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from collections.abc import Iterator
 
 import httpx
 import pytest
 
+from tests.backend.agent_support import cli_token
 from tests.backend.test_uploads import npy_bytes
-from tests.conftest import PASSWORD, REPO, Server, start_server
+from tests.conftest import PASSWORD, Server, start_server
 
 
 def test_nothing_is_readable_without_a_login(server: Server) -> None:
@@ -70,29 +69,7 @@ def test_viewer_reads_but_cannot_change(server: Server) -> None:
 
 
 def test_uploader_token_scope_and_revocation(server: Server) -> None:
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "backend.cli",
-            "token",
-            "create",
-            "--data-dir",
-            str(server.data_dir),
-            "--role",
-            "uploader",
-            "--machine",
-            "GEISS",
-            "--name",
-            "PC-7",
-        ],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-        timeout=120,
-    )
-    assert result.returncode == 0, result.stderr
-    token = result.stdout.strip().splitlines()[-1]
+    token = cli_token(server.data_dir, role="uploader", machine="GEISS", name="PC-7")
     assert token.startswith("aw_") and len(token) >= 40  # >= 128 bits of randomness
     bearer = {"Authorization": f"Bearer {token}"}
     ok = httpx.post(

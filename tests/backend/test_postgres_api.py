@@ -8,9 +8,6 @@ without a PostgreSQL server unless ``AXISWATCH_REQUIRE_POSTGRES=1``.
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 from collections.abc import Iterator
 from types import ModuleType
 
@@ -19,10 +16,11 @@ import pytest
 from sqlalchemy import create_engine, text
 
 from tests.backend import test_ae_api, test_auth, test_health_api, test_traces, test_uploads
+from tests.backend.agent_support import cli_token
 from tests.backend.test_ae_api import tiepie  # noqa: F401  (module fixtures, used here)
 from tests.backend.test_health_api import z_history  # noqa: F401
 from tests.backend.test_traces import sample_upload  # noqa: F401
-from tests.conftest import REPO, Server
+from tests.conftest import Server
 
 # Tests that need a server of their own (a strict login limit, the loopback viewer) or the
 # data dir's SQLite file from a CLI; the token CLI is tested on PostgreSQL below instead.
@@ -97,30 +95,13 @@ def test_the_server_really_runs_on_postgresql(server: Server) -> None:
 
 
 def test_uploader_token_from_the_cli_on_postgresql(server: Server) -> None:
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "backend.cli",
-            "token",
-            "create",
-            "--data-dir",
-            str(server.data_dir),
-            "--role",
-            "uploader",
-            "--machine",
-            "GEISS",
-            "--name",
-            "PC-PG",
-        ],
-        capture_output=True,
-        text=True,
-        cwd=REPO,
-        timeout=120,
-        env={**os.environ, "AXISWATCH_DATABASE_URL": server.database_url or ""},
+    token = cli_token(
+        server.data_dir,
+        role="uploader",
+        machine="GEISS",
+        name="PC-PG",
+        env={"AXISWATCH_DATABASE_URL": server.database_url or ""},
     )
-    assert result.returncode == 0, result.stderr
-    token = result.stdout.strip().splitlines()[-1]
     response = httpx.get(
         server.url + "/api/v1/uploads", headers={"Authorization": f"Bearer {token}"}, timeout=30
     )
