@@ -28,18 +28,8 @@ import numpy as np
 from playwright.sync_api import sync_playwright
 
 from backend.ingest.sinumerik_writer import sinumerik_signal, write_sinumerik
+from tests.browser.conftest import ARGS, CHROMIUM  # the same Chromium, flags as the tests
 
-ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--enable-unsafe-swiftshader",
-]
 PASSWORD = "benchmark-password-123"
 T_SERVO = 0.002
 
@@ -162,7 +152,7 @@ def run(url: str, args: argparse.Namespace) -> None:
     )
 
     with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path="/usr/bin/chromium", args=ARGS)
+        browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
         ctx = browser.new_context(viewport={"width": 1400, "height": 1000})
         ctx.request.post(
             url + "/api/v1/auth/login", data={"username": "bench", "password": PASSWORD}
