@@ -4,7 +4,8 @@ The full set per record: zero-phase band-pass (50-450 kHz, order 6), envelope, a
 statistics, 10 ms RMS, 50 kHz FFT band energies and hits. Three pipelines on the same records
 in the same process, interleaved so machine load hits them alike:
 
-- ``full``: :func:`sim_core.ae.compute_features` (FFT-domain zero-phase filter, numba passes);
+- ``full``: :func:`sim_core.ae.compute_features` (FFT-domain zero-phase filter, numba passes;
+  FFTW when the ``fftw`` extra is installed, and then also shown on scipy's FFT);
 - ``scipy_baseline``: the straightforward pipeline: ``sosfiltfilt``, ``hilbert``,
   ``scipy.stats``, numpy windowed RMS and FFT bands, the plain :func:`sim_core.ae.detect_hits`;
 - ``vallenae_baseline``: the same filter, envelope and FFT, with vallenae's feature functions
@@ -37,6 +38,7 @@ import scipy.stats
 import vallenae.features as vf
 
 from sim_core import ae
+from sim_core.ae import _fft
 
 FS = 1e6
 N = 131072
@@ -61,6 +63,11 @@ def make_records(n_records: int, seed: int = 1) -> list[np.ndarray]:
 
 def full(x: np.ndarray) -> object:
     return ae.compute_features(x, FS, threshold=THRESHOLD)
+
+
+def scipy_fft_full(x: np.ndarray) -> object:
+    with _fft.use_backend("scipy"):
+        return full(x)
 
 
 def _bands_numpy(x: np.ndarray) -> np.ndarray:
@@ -160,7 +167,13 @@ def main() -> None:
     args = parser.parse_args()
 
     records = make_records(args.records)
-    ae.warm_up()
+    t_plan = time.perf_counter()
+    ae.warm_up()  # numba kernels from the disk cache; FFTW plans measured once per machine
+    t_plan = time.perf_counter() - t_plan
+    print(
+        f"FFT backend {_fft.BACKEND} (AXISWATCH_FFT=scipy for the other); warm-up "
+        f"{t_plan:.1f} s (FFTW planning, once per machine: {_fft.wisdom_path()})"
+    )
     pipelines = {
         "full": full,
         "scipy_baseline": scipy_baseline,
@@ -177,6 +190,8 @@ def main() -> None:
             x, FS, threshold=THRESHOLD, keep_envelope=False
         ),
     }
+    if _fft.BACKEND == "fftw":
+        variants["full, scipy FFT"] = scipy_fft_full
     runs = {**pipelines, **variants}
     for fn in runs.values():
         fn(records[0])

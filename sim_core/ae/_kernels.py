@@ -15,6 +15,26 @@ _FASTMATH = {"reassoc", "contract", "nsz", "arcp"}
 
 
 @njit(cache=True, fastmath=_FASTMATH)
+def _window_sums(y, mu):
+    """``(sum y^2, sum |y|, sum d^2, sum d^3, sum d^4)`` with ``d = y - mu``, in float64.
+
+    A function of its own: written inside the window loop of :func:`moments_pass`, the
+    same loop did not vectorise (3x slower).
+    """
+    sq = ab = s2 = s3 = s4 = 0.0
+    for i in range(y.size):
+        v = np.float64(y[i])
+        sq += v * v
+        ab += abs(v)
+        d = v - mu
+        d2 = d * d
+        s2 += d2
+        s3 += d2 * d
+        s4 += d2 * d2
+    return sq, ab, s2, s3, s4
+
+
+@njit(cache=True, fastmath=_FASTMATH)
 def moments_pass(y, yh, mu, w):
     """Sums for the record statistics, windowed RMS and (if ``yh.size``) the envelope.
 
@@ -51,28 +71,15 @@ def moments_pass(y, yh, mu, w):
     for k in range(n_full + 1):
         lo = k * w
         hi = min(lo + w, n)
-        win_sq = 0.0
-        for i in range(lo, hi):
-            v = np.float64(y[i])
-            win_sq += v * v
-            sum_abs += abs(v)
-            d = v - mu
-            d2 = d * d
-            s2 += d2
-            s3 += d2 * d
-            s4 += d2 * d2
+        win_sq, a1, a2, a3, a4 = _window_sums(y[lo:hi], mu)
         sum_sq += win_sq
+        sum_abs += a1
+        s2 += a2
+        s3 += a3
+        s4 += a4
         if k < rms_win.size:
             rms_win[k] = np.sqrt(win_sq / (hi - lo))
-    y_max = y[0]
-    y_min = y[0]
-    max_step = y.dtype.type(0.0)
-    for i in range(1, n):
-        v = y[i]
-        y_max = v if v > y_max else y_max
-        y_min = v if v < y_min else y_min
-        step = abs(v - y[i - 1])
-        max_step = step if step > max_step else max_step
+    y_max, y_min, max_step = extrema_pass(y)
     env = np.empty(n if yh.size == n else 0, dtype=y.dtype)
     for i in range(env.size):
         env[i] = np.sqrt(y[i] * y[i] + yh[i] * yh[i])
@@ -82,12 +89,64 @@ def moments_pass(y, yh, mu, w):
         s2 / n,
         s3 / n,
         s4 / n,
-        float(y_max),
-        float(y_min),
-        float(max_step),
+        y_max,
+        y_min,
+        max_step,
         rms_win,
         env,
     )
+
+
+#: Independent maxima kept side by side so the extrema loop vectorises (16 float32 lanes).
+_LANES = 16
+#: Samples per block when scanning for the next threshold crossing (one max per block).
+_SCAN = 64
+
+
+# "nnan"/"ninf" as well: max/min need them to vectorise; callers check the record is finite
+@njit(cache=True, fastmath=True)
+def extrema_pass(y):
+    """``(max y, min y, max |y_(i+1) - y_i|)`` of a finite record (V), in lane-blocked loops."""
+    n = y.size
+    top = np.full(_LANES, y[0])
+    bottom = np.full(_LANES, y[0])
+    jump = np.zeros(_LANES, dtype=y.dtype)
+    blocks = (n - 1) // _LANES
+    for b in range(blocks):
+        base = 1 + b * _LANES
+        for j in range(_LANES):
+            v = y[base + j]
+            top[j] = max(top[j], v)
+            bottom[j] = min(bottom[j], v)
+            jump[j] = max(jump[j], abs(v - y[base + j - 1]))
+    y_max = top.max()
+    y_min = bottom.min()
+    max_step = jump.max()
+    for i in range(1 + blocks * _LANES, n):
+        v = y[i]
+        y_max = max(y_max, v)
+        y_min = min(y_min, v)
+        max_step = max(max_step, abs(v - y[i - 1]))
+    return float(y_max), float(y_min), float(max_step)
+
+
+@njit(cache=True, fastmath=True)
+def quiet_until(y, j, threshold):
+    """The first block start ``>= j`` (blocks of ``_SCAN`` samples) that may hold a sample
+    with ``|y| >= threshold``; the rest after the last whole block is left to the caller."""
+    n = y.size
+    # compare in the samples' precision, with the threshold rounded down: never skip a crossing
+    t = y.dtype.type(threshold)
+    if t > threshold:
+        t = np.nextafter(t, y.dtype.type(-np.inf))
+    while j + _SCAN <= n:
+        crosses = False
+        for k in range(_SCAN):
+            crosses = crosses | (abs(y[j + k]) >= t)  # an OR reduction vectorises; max did not
+        if crosses:
+            return j
+        j += _SCAN
+    return j
 
 
 @njit(cache=True)
@@ -118,7 +177,16 @@ def hits_pass(y, threshold, hdt, hlt):
     amp = sq = ab = pend_sq = pend_ab = 0.0
     c = c_pk = 0
     prev = -np.inf
-    for i in range(n):
+    i = 0
+    while i < n:
+        if not in_hit:
+            # a quiet stretch: jump over the lockout, then over blocks with no crossing
+            j = quiet_until(y, max(i, locked_until + 1), threshold)
+            if j >= n:
+                break
+            if j > i:
+                i = j
+                prev = float(y[i - 1])
         v = float(y[i])
         av = abs(v)
         if in_hit and i - last > hdt:
@@ -157,6 +225,7 @@ def hits_pass(y, threshold, hdt, hlt):
             c = 1 if (v >= threshold and prev < threshold) else 0
             c_pk = c
         prev = v
+        i += 1
     if in_hit:
         start[n_hits] = first
         stop[n_hits] = last
@@ -177,7 +246,18 @@ def hits_pass(y, threshold, hdt, hlt):
     )
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FASTMATH)
+def _power_sum(spec):
+    """``sum |X_k|^2`` in float64 (its own function so the loop vectorises, see above)."""
+    acc = 0.0
+    for k in range(spec.size):
+        re = np.float64(spec[k].real)
+        im = np.float64(spec[k].imag)
+        acc += re * re + im * im
+    return acc
+
+
+@njit(cache=True, fastmath=_FASTMATH)
 def band_power_pass(spec, bin_edges, nf):
     """``sum_k w_k |X_k|^2`` over the ``rfft`` bins ``bin_edges[b] <= k < bin_edges[b + 1]``.
 
@@ -185,10 +265,28 @@ def band_power_pass(spec, bin_edges, nf):
     """
     out = np.zeros(bin_edges.size - 1, dtype=np.float64)
     for b in range(out.size):
-        acc = 0.0
-        for k in range(bin_edges[b], bin_edges[b + 1]):
-            re = float(spec[k].real)
-            im = float(spec[k].imag)
-            acc += (1.0 if (k == 0 or 2 * k == nf) else 2.0) * (re * re + im * im)
-        out[b] = acc
+        out[b] = 2.0 * _power_sum(spec[bin_edges[b] : bin_edges[b + 1]])
+    # 0 Hz and fs / 2 have no mirror image: weight 1, not 2
+    for b in range(out.size):
+        for k in (0, nf // 2 if nf % 2 == 0 else -1):
+            if bin_edges[b] <= k < bin_edges[b + 1]:
+                re = np.float64(spec[k].real)
+                im = np.float64(spec[k].imag)
+                out[b] -= re * re + im * im
     return out
+
+
+@njit(cache=True, fastmath=_FASTMATH)
+def gain_pass(spec, gain, out, out_hilbert):
+    """``out = gain spec`` and (if ``out_hilbert.size``) ``out_hilbert = -j gain spec``.
+
+    With ``spec`` the ``rfft`` of a record, ``-j`` on the non-negative frequencies turns
+    the filtered spectrum into that of its Hilbert transform; one pass writes both.
+    """
+    with_hilbert = out_hilbert.size == out.size
+    for k in range(spec.size):
+        re = spec[k].real * gain[k]
+        im = spec[k].imag * gain[k]
+        out[k] = complex(re, im)
+        if with_hilbert:
+            out_hilbert[k] = complex(im, -re)

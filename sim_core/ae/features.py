@@ -15,7 +15,7 @@ import numpy as np
 import scipy.fft
 from numpy.typing import ArrayLike, DTypeLike, NDArray
 
-from sim_core.ae import _kernels
+from sim_core.ae import _fft, _kernels
 from sim_core.ae.filters import BAND_HZ, ORDER, effective_band, zero_phase_gain
 from sim_core.ae.hits import HDT_S, HLT_S, Hits, empty_hits
 from sim_core.ae.spectrum import BAND_WIDTH_HZ, band_edges, band_energies_from_rfft, fft_length
@@ -128,6 +128,7 @@ def _gain(
     g[0] = 0.0
     if n_fft % 2 == 0:
         g[-1] = 0.0
+    g /= n_fft  # the inverse FFTs of _fft are unnormalised
     g.setflags(write=False)
     return g
 
@@ -206,7 +207,6 @@ def compute_features(
     dtype = np.dtype(work_dtype)
     if dtype not in (np.float32, np.float64):
         raise ValueError(f"work_dtype must be float32 or float64, got {dtype}")
-    a = a.astype(dtype, copy=False)
     n = a.size
     lo, hi = effective_band(fs, *band_hz)
     nf = fft_length(n)
@@ -215,23 +215,29 @@ def compute_features(
         n_fft = n
     else:  # zero-padded to a fast length that the envelope step divides
         n_fft = step * scipy.fft.next_fast_len(-(-n // step), real=step == 1)
-    spec = scipy.fft.rfft(a, n=n_fft)
+    # one buffer holds the record, then its spectrum, then the band-passed record
+    fft = _fft.real_fft(n_fft, dtype)
+    fft.samples[:n] = a  # converted to the work precision on the way in
+    fft.samples[n:] = 0.0
+    spec = fft.forward()  # this thread's buffer: valid until the next use of this plan
     offset = float(spec[0].real) / n  # the 0 Hz bin is the sum (zero padding adds nothing)
-    spec_nf = spec if n_fft == nf else scipy.fft.rfft(a[:nf])
+    spec_nf = spec if n_fft == nf else scipy.fft.rfft(a[:nf].astype(dtype, copy=False))
     bands = band_energies_from_rfft(spec_nf, fs=fs, nf=nf, width_hz=band_width_hz, remove_mean=True)
 
-    spec *= _gain(n_fft, float(fs), lo, hi, order, dtype.str)
-    y = np.ascontiguousarray(scipy.fft.irfft(spec, n=n_fft)[:n])
-    yh = y[:0]
+    # the inverse transforms are unnormalised: the gain carries their 1 / n_fft
+    gain = _gain(n_fft, float(fs), lo, hi, order, dtype.str)
     env: NDArray[np.floating] | None = None
+    hil = None
     if keep_envelope and step == 1:
         # -j sgn(f) Y(f) on f >= 0 is the spectrum of the Hilbert transform of y
-        hil = np.empty_like(spec)
-        hil.real = spec.imag
-        hil.imag = -spec.real
-        yh = np.ascontiguousarray(scipy.fft.irfft(hil, n=n_fft, overwrite_x=True)[:n])
-    elif keep_envelope:
-        env = _envelope_folded(spec, n_fft, step)[: -(-n // step)]
+        hil = _fft.real_fft(n_fft, dtype, slot=1)
+        _kernels.gain_pass(spec, gain, spec, hil.spectrum)
+    else:
+        _kernels.gain_pass(spec, gain, spec, spec[:0])
+        if keep_envelope:
+            env = _envelope_folded(spec, n_fft, step)[: -(-n // step)]
+    y = fft.backward()[:n]
+    yh = y[:0] if hil is None else hil.backward()[:n]
     # the gain removes the 0 Hz bin: y sums to 0 over the transform length, so its mean is 0
     # (to rounding) unless zero padding cut part of it off
     mu = 0.0 if n_fft == n else float(np.mean(y, dtype=np.float64))
@@ -283,26 +289,27 @@ def compute_features(
         envelope=env,
         envelope_step=step,
         em_spike_windows=spikes,
-        filtered=y if keep_filtered else None,
+        filtered=y.copy() if keep_filtered else None,  # y is a plan buffer
     )
 
 
 def _envelope_folded(
     spec: NDArray[np.complexfloating], n_fft: int, step: int
 ) -> NDArray[np.floating]:
-    """``|z[step m]|`` of the analytic signal ``z`` whose one-sided spectrum is ``2 spec``.
+    """``|z[step m]|`` of the analytic signal ``z`` whose one-sided spectrum is ``2 N spec``.
 
     ``z[step m] = (1/N) sum_k Z_k e^(j 2 pi k m / M)`` with ``M = N / step`` only sees ``Z``
     folded modulo ``M``: an inverse FFT of ``M`` points gives those samples exactly.
     """
     m = n_fft // step
     half = n_fft // 2  # Z_k = 2 Y_k for 0 < k < N/2; Y_0 and Y_(N/2) are 0 after the gain
-    folded = np.zeros(m, dtype=spec.dtype)
+    inv = _fft.complex_ifft(m, spec.real.dtype)
+    folded = inv.input
+    folded[:] = 0.0
     blocks = spec[:half]
     for r in range(0, half, m):
         folded[: min(m, half - r)] += blocks[r : r + m]
-    z = scipy.fft.ifft(folded, overwrite_x=True)
-    return np.abs(z) * (2.0 / step)
+    return np.abs(inv.run()) * 2.0  # spec already carries the 1 / N
 
 
 def _hits(y: NDArray[np.floating], fs: float, threshold: float, hdt_s: float, hlt_s: float) -> Hits:
@@ -324,8 +331,16 @@ def _hits(y: NDArray[np.floating], fs: float, threshold: float, hdt_s: float, hl
     )
 
 
+#: Record lengths whose FFTW plans :func:`warm_up` measures (a 131072-sample capture is the
+#: common AE record: 131 ms at 1 MHz); other lengths get quick estimated plans.
+MEASURED_LENGTHS = (1 << 17,)
+
+
 def warm_up() -> None:
-    """Compile the numba kernels (``cache=True`` keeps them on disk); call at start-up."""
+    """Compile the numba kernels (``cache=True`` keeps them on disk) and measure the FFT plans
+    of :data:`MEASURED_LENGTHS` (once per machine: ~5 s, then read from the wisdom file);
+    call at start-up."""
+    _fft.measure(MEASURED_LENGTHS)
     rng = np.random.default_rng(0)
     for dtype in (np.float32, np.float64):
         compute_features(rng.standard_normal(4096).astype(dtype), 1e6, threshold=1.0)

@@ -51,6 +51,28 @@ def test_hits_kernel_equals_plain(
         np.testing.assert_allclose(ab / FS, plain.signal_strength, rtol=1e-12)
 
 
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 6000), hdt=st.integers(1, 300))
+def test_hits_kernel_on_float32_equals_plain(seed: int, n: int, hdt: int) -> None:
+    # float32 samples take the block scan's own-precision comparison
+    x = record(seed, n, 4).astype(np.float32)
+    plain = ae.detect_hits(x.astype(np.float64), fs=FS, threshold=4e-3, hdt_s=hdt / FS, hlt_s=0)
+    start, stop, *_ = _kernels.hits_pass(x, 4e-3, hdt, 0)
+    np.testing.assert_array_equal(start, plain.start)
+    np.testing.assert_array_equal(stop, plain.stop)
+
+
+def test_block_scan_never_skips_a_sample_at_the_threshold() -> None:
+    # float32(0.1) lies above 0.1: a threshold rounded to float32 as is would be above it
+    x = np.zeros(4096, dtype=np.float32)
+    x[1000] = 0.1
+    assert np.float64(np.float32(0.1)) > 0.1
+    assert _kernels.hits_pass(x, 0.1, 10, 0)[0].tolist() == [1000]
+    assert _kernels.hits_pass(x, float(np.float32(0.1)) * (1 + 1e-12), 10, 0)[0].size == 0
+    assert _kernels.quiet_until(x, 0, 0.1) == 960  # the 64-sample block holding it
+    assert _kernels.quiet_until(x, 1024, 0.1) == 4096
+
+
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 10_000), n=st.integers(2, 5000), w=st.integers(1, 700))
 def test_moments_kernel_equals_plain(seed: int, n: int, w: int) -> None:
