@@ -7,10 +7,12 @@ from typing import Annotated, Any
 
 import numpy as np
 from fastapi import APIRouter, HTTPException, Query
+from sqlalchemy import select
+from sqlalchemy.orm import defer
 
 from backend.api.deps import ReadSessionDep, RowId
-from backend.models import Upload
-from backend.services import ae_features
+from backend.models import AERecordRow, Upload
+from backend.services import ae_features, ae_waveform
 from backend.services.comparison import get_result
 from sim_core import ae
 
@@ -27,8 +29,17 @@ def _upload(session: Any, upload_id: RowId) -> Upload:
     return upload
 
 
-def _record(session: Any, upload_id: RowId, record: int) -> Any:
+def _record(session: Any, upload_id: RowId, record: int, *, samples: bool = True) -> Any:
+    """The record row; with ``samples=False`` its samples are read only when touched."""
     _upload(session, upload_id)
+    if not samples:
+        row = session.scalar(
+            select(AERecordRow)
+            .options(defer(AERecordRow.samples))
+            .where(AERecordRow.upload_id == upload_id, AERecordRow.index == record)
+        )
+        if row is not None:
+            return row
     try:
         return ae_features.get_record(session, upload_id, record)
     except LookupError as exc:
@@ -58,28 +69,54 @@ def waveform(
     t_max: float | None = None,
 ) -> dict[str, Any]:
     """Raw, band-passed and envelope (V) of one record, min/max-downsampled; t in s from
-    the trigger (negative in the pre-trigger); ``t_min``/``t_max`` zoom in (re-fetch)."""
-    row = _record(session, upload_id, record)
-    kind = _upload(session, upload_id).kind
-    return ae_features.waveform(row, max_points, kind, t_min, t_max)
+    the trigger (negative in the pre-trigger); ``t_min``/``t_max`` zoom in (re-fetch). The
+    whole record is filtered once and kept (``ae_waveform.CACHE``): a zoom only slices."""
+    upload = _upload(session, upload_id)
+    row = _record(session, upload_id, record, samples=False)
+    rec = ae_waveform.cached_record(upload, row)
+    return ae_waveform.waveform_payload(
+        rec, record=row.index, max_points=max_points, t_min=t_min, t_max=t_max
+    )
 
 
 @router.get("/{upload_id}/spectrum")
 def spectrum(
     upload_id: RowId, session: ReadSessionDep, record: RecordQ = 0, max_points: PointsQ = 4000
 ) -> dict[str, Any]:
-    """Amplitude spectrum (V) and band energies (V^2 s) of one record."""
-    return ae_features.spectrum(_record(session, upload_id, record), max_points)
+    """Amplitude spectrum (V) and band energies (V^2 s) of one record (computed once and
+    kept for the records viewed last)."""
+    row = _record(session, upload_id, record, samples=False)
+    return ae_waveform.cached_spectrum(_upload(session, upload_id), row, max_points)
 
 
 @router.get("/{upload_id}/ae-position")
-def ae_position(upload_id: RowId, session: ReadSessionDep, record: RecordQ = 0) -> dict[str, Any]:
-    """The record's envelope against the nut's travel from the record start, m (needs the
-    upload's direction and feed)."""
+def ae_position(
+    upload_id: RowId,
+    session: ReadSessionDep,
+    record: RecordQ = 0,
+    x0_m: Annotated[
+        float | None,
+        Query(
+            allow_inf_nan=False,
+            description="nut position at the record start (trigger), m, on the axis's "
+            "stroke; without it positions are the travel from the record start",
+        ),
+    ] = None,
+) -> dict[str, Any]:
+    """The record's envelope against the nut position, m (needs the upload's direction and
+    feed): ``x0_m + direction * feed * t`` with ``x0_m`` given (absolute, on the stroke),
+    else the travel from the record start (``x0_m`` null in the answer)."""
     upload = _upload(session, upload_id)
     result = get_result(session, upload_id, ae_features.FEATURES)
     if result is None or result.data is None:
         raise HTTPException(404, f"upload {upload_id} has no AE features yet")
+    axis = upload.axis
+    if x0_m is not None and axis is not None and not axis.travel_min <= x0_m <= axis.travel_max:
+        raise HTTPException(
+            422,
+            f"x0_m = {x0_m:g} m lies outside the travel of axis {axis.name} "
+            f"({axis.travel_min:g} .. {axis.travel_max:g} m)",
+        )
     with np.load(io.BytesIO(result.data), allow_pickle=False) as npz:
         if f"{record}.t" not in npz.files:
             raise HTTPException(404, f"record {record} not found in upload {upload_id}")
@@ -90,7 +127,7 @@ def ae_position(upload_id: RowId, session: ReadSessionDep, record: RecordQ = 0) 
         t = npz[f"{record}.t"].astype(np.float64)
         x_m = ae.nut_position(
             t,
-            x_start_m=0.0,
+            x_start_m=0.0 if x0_m is None else x0_m,
             direction=1 if upload.direction == "+" else -1,
             feed_m_s=upload.feed_m_s,
         )
@@ -98,6 +135,8 @@ def ae_position(upload_id: RowId, session: ReadSessionDep, record: RecordQ = 0) 
             "record": record,
             "direction": upload.direction,
             "feed_mm_min": upload.feed_m_s * 60e3 if upload.feed_m_s else None,
+            "x0_m": x0_m,
+            "travel_m": [axis.travel_min, axis.travel_max] if axis else None,
             "x_m": x_m.tolist(),
             "t": t.tolist(),
             "envelope": npz[f"{record}.v"].tolist(),
