@@ -187,3 +187,43 @@ def store_result(
 
 def get_result(session: Session, upload_id: int, kind: str) -> Result | None:
     return session.scalar(select(Result).where(Result.upload_id == upload_id, Result.kind == kind))
+
+
+def residual_limits(session: Session, axis_id: int, units: Mapping[str, str]) -> dict[str, Any]:
+    """The limits the alarm rules hold residuals to, for drawing them with the residuals.
+
+    The ``residual`` rule (``alarms.DEFAULT_RULES``, per-axis overrides) raises when the rms
+    of one signal's residual exceeds ``factor`` x that signal's residual rms in the axis's
+    reference calibration (the noise level). Returns ``{"signals": {name: {"rms_limit",
+    "reference_rms", "factor", "unit"}}, "rule": {...}, "reference_set_id", "why"}``; the
+    dict of signals is empty, and ``why`` says so, while there is no limit (rule disabled,
+    no reference calibration, or no residual rms of that signal in it). Values in the
+    signal's SI unit.
+    """
+    # alarms imports this module (COMPARISON): imported here, when the limits are asked for
+    from backend.services import alarms
+
+    rule = alarms.rules_for(session, axis_id)["residual"]
+    reference = models.reference_set(session, axis_id)
+    signal = rule["signal"]
+    out: dict[str, Any] = {
+        "rule": {k: rule[k] for k in ("enabled", "signal", "factor", "severity")},
+        "reference_set_id": reference.id if reference else None,
+        "signals": {},
+        "why": None,
+    }
+    noise = ((reference.fit or {}).get("residual_rms") or {}).get(signal) if reference else None
+    if not rule["enabled"]:
+        out["why"] = "the residual alarm rule is disabled"
+    elif reference is None:
+        out["why"] = "no reference calibration yet: calibrate a healthy trace to set the limit"
+    elif not noise:
+        out["why"] = f"the reference calibration has no residual rms of {signal}"
+    else:
+        out["signals"][signal] = {
+            "rms_limit": rule["factor"] * float(noise),
+            "reference_rms": float(noise),
+            "factor": rule["factor"],
+            "unit": units.get(signal, "SI"),
+        }
+    return out

@@ -296,7 +296,14 @@ def get_comparison(
         "created_at": result.created_at.isoformat(),
         "metrics": result.payload,
         "signals": series,
+        "limits": _limits(session, upload, result.payload),
     }
+
+
+def _limits(session: Session, upload: Upload, payload: dict[str, Any]) -> dict[str, Any] | None:
+    if upload.axis_id is None:
+        return None
+    return comparison.residual_limits(session, upload.axis_id, payload.get("units") or {})
 
 
 def _series_json(
@@ -348,6 +355,7 @@ def compare_now(upload_id: RowId, body: CompareIn, session: ReadSessionDep) -> d
         "created_at": None,
         "metrics": {**r.payload, "overrides": body.overrides},
         "signals": _series_json(comparison.series(r), body.max_points),
+        "limits": _limits(session, upload, r.payload),
     }
 
 
