@@ -128,7 +128,8 @@ export const api = {
   waveform: (id, record = 0, maxPoints = 4000, { tMin, tMax } = {}) =>
     get(`/uploads/${id}/waveform${query({ record, max_points: maxPoints, t_min: tMin, t_max: tMax })}`),
   spectrum: (id, record = 0) => get(`/uploads/${id}/spectrum${query({ record })}`),
-  aePosition: (id, record = 0) => get(`/uploads/${id}/ae-position${query({ record })}`),
+  /** Envelope against nut position; `x0M` (m, optional) is where the record starts on the stroke. */
+  aePosition: (id, record = 0, x0M = null) => get(`/uploads/${id}/ae-position${query({ record, x0_m: x0M })}`),
   axisHealth: (machine, axis) => get(`/machines/${enc(machine)}/axes/${enc(axis)}/health`),
   trends: (machine, axis, { feature = "rms", direction } = {}) =>
     get(`/machines/${enc(machine)}/axes/${enc(axis)}/trends${query({ feature, direction })}`),
@@ -150,5 +151,5 @@ export const urls = {
   docs: "/docs",
   axisView: (machine, axis, uploadId) => `#/axis/${enc(machine)}/${enc(axis)}${uploadId ? `?upload=${uploadId}` : ""}`,
   paramsView: (machine, axis, uploadId) => `#/params/${enc(machine)}/${enc(axis)}${uploadId ? `?upload=${uploadId}` : ""}`,
-  aeView: (uploadId, record) => `#/ae?upload=${uploadId}${record ? `&record=${record}` : ""}`,
+  aeView: (uploadId, record, x0Mm) => `#/ae?upload=${uploadId}${record ? `&record=${record}` : ""}${x0Mm !== undefined && x0Mm !== null && x0Mm !== "" ? `&x0_mm=${enc(x0Mm)}` : ""}`,
 };

@@ -2,7 +2,7 @@
 // and may return a cleanup function (stop polling, purge charts) run on navigation.
 import { api, ApiError } from "./api.js";
 import { el } from "./dom.js";
-import { purge } from "./plot.js";
+import { preloadPlotly, purge } from "./plot.js";
 
 const PAGES = {
   "": () => import("./pages/overview.js"),
@@ -13,6 +13,8 @@ const PAGES = {
   uploads: () => import("./pages/uploads.js"),
   alarms: () => import("./pages/alarms.js"),
 };
+// Pages that draw charts: Plotly starts loading as soon as one is opened.
+const CHART_PAGES = new Set(["", "axis", "params", "ae"]);
 const TITLES = { "": "Overview", "3d": "3D view", axis: "Axis view", params: "Parameter editor", ae: "Acoustic emission", uploads: "Uploads", alarms: "Alarms" };
 
 let cleanup = null;
@@ -33,6 +35,7 @@ async function route() {
   if (cleanup) { try { cleanup(); } catch (e) { console.warn(e); } cleanup = null; }
   purge(root);
   const loader = PAGES[ctx.page];
+  if (CHART_PAGES.has(ctx.page)) preloadPlotly();
   document.body.dataset.page = ctx.page || "overview";
   for (const a of document.querySelectorAll("nav a")) {
     if (a.dataset.nav === (ctx.page || "overview")) a.setAttribute("aria-current", "page"); else a.removeAttribute("aria-current");
@@ -103,5 +106,6 @@ window.addEventListener("hashchange", route);
 window.addEventListener(api.LOGIN_REQUIRED, (e) => {
   if (document.body.dataset.page !== "login") showLogin(e.detail);
 });
+if (CHART_PAGES.has(parseHash(window.location.hash).page)) preloadPlotly();
 showHealth();
 showUser().then((who) => (who?.loginRequired ? showLogin("Log in to see the machines.") : route()));

@@ -133,6 +133,25 @@ export function comparisonOverlay(cmp, previous = null) {
       type: lineType(s.residual.t.length), mode: "lines", name: `${COMPARISON_LABEL[name] || name} residual (${r.unit})`,
       x: s.residual.t, y: scaled(s.residual.v, r.scale), xaxis: `x${ax(bottom)}`, yaxis: `y${ax(bottom)}`,
     });
+    const limit = cmp.limits?.signals?.[name];
+    if (limit && s.residual.t.length) {
+      // The alarm rule's limit is on the residual's rms: drawn at +/- that value.
+      const ends = [s.residual.t[0], s.residual.t[s.residual.t.length - 1]];
+      const y = limit.rms_limit * r.scale;
+      const text = `${COMPARISON_LABEL[name] || name} residual rms limit ±${fmt(y)} ${r.unit} (${limit.factor}× reference rms)`;
+      for (const sign of [1, -1]) {
+        data.push({
+          type: "scatter", mode: "lines", name: `${text}${sign > 0 ? "" : " (−)"}`, legendgroup: `limit-${name}`, showlegend: sign > 0,
+          x: ends, y: [sign * y, sign * y], xaxis: `x${ax(bottom)}`, yaxis: `y${ax(bottom)}`,
+          line: { dash: "dash", color: "#b42318", width: 1.5 }, hoverinfo: "name", meta: { limit: name, unit: r.unit },
+        });
+      }
+    } else if (cmp.limits?.why && cmp.limits.rule?.signal === name) {
+      layout.annotations = [...(layout.annotations || []), {
+        xref: `x${ax(bottom)} domain`, yref: `y${ax(bottom)} domain`, x: 1, y: 1, xanchor: "right", yanchor: "bottom",
+        showarrow: false, font: { size: 11, color: "#68737d" }, text: `no residual limit: ${cmp.limits.why}`,
+      }];
+    }
     if (previous?.signals?.[name]?.residual) {
       const p = previous.signals[name].residual;
       data.push({
@@ -148,6 +167,8 @@ export function comparisonOverlay(cmp, previous = null) {
   if (!data.length) layout.annotations = empty("no comparison signals");
   return { data, layout };
 }
+
+const fmt = (v) => (Math.abs(v) >= 100 ? v.toFixed(0) : v.toPrecision(3));
 
 /** A parameter's history over calibrations (GET /axes/.../parameters) with its 95 % interval. */
 export function parameterHistory(params, name) {
@@ -271,14 +292,20 @@ export function trendChart(trend, feature = "rms", unit = "V") {
 
 const CLASS_COLOURS = { smooth: "#1a7f37", normal: "#2da44e", elevated: "#d4a72c", high_wear: "#b42318" };
 
-/** AE along the screw (GET /uploads/{id}/ae-position): envelope against nut travel. */
+/**
+ * AE along the screw (GET /uploads/{id}/ae-position): envelope against the nut position on
+ * the stroke when the record's start position `x0_m` is known, else the travel from it.
+ */
 export function aeAlongScrew(pos, hits = []) {
   const data = [{ type: lineType(pos.x_m.length), mode: "lines", name: "envelope (mV)", x: pos.x_m.map((x) => x * 1e3), y: pos.envelope.map((v) => v * 1e3) }];
   if (hits.length && pos.t?.length) {
     const xs = hits.map((h) => interp(h.arrival_s, pos.t, pos.x_m) * 1e3);
     data.push({ type: "scatter", mode: "markers", name: "hits (mV peak)", x: xs, y: hits.map((h) => h.amplitude_v * 1e3), marker: { symbol: "x", size: 9, color: "#b42318" } });
   }
-  return { data, layout: baseLayout({ hovermode: "closest", xaxis: { title: { text: `nut travel from the record start (mm), direction ${pos.direction ?? "?"}, feed ${pos.feed_mm_min ? Math.round(pos.feed_mm_min) : "?"} mm/min` } }, yaxis: { title: { text: "envelope (mV)" } } }) };
+  const where = pos.x0_m === null || pos.x0_m === undefined
+    ? "nut travel from the record start (mm)"
+    : `nut position on the stroke (mm), record start ${fmt(pos.x0_m * 1e3)} mm`;
+  return { data, layout: baseLayout({ hovermode: "closest", xaxis: { title: { text: `${where}, direction ${pos.direction ?? "?"}, feed ${pos.feed_mm_min ? Math.round(pos.feed_mm_min) : "?"} mm/min` } }, yaxis: { title: { text: "envelope (mV)" } } }) };
 }
 
 /** Linear interpolation of y(x) at x0 (xs ascending), held at the ends. */

@@ -10,14 +10,24 @@ let plotlyLoading = null;
 export function plotlyReady() {
   if (window.Plotly) return Promise.resolve(window.Plotly);
   if (!plotlyLoading) {
+    performance.mark("plotly:requested"); // benchmarks/ui_speed.py reads these marks
     plotlyLoading = new Promise((resolve, reject) => {
       const script = el("script", { src: urls.plotly, id: "plotly-script" });
-      script.addEventListener("load", () => resolve(window.Plotly), { once: true });
+      script.addEventListener("load", () => { performance.mark("plotly:ready"); resolve(window.Plotly); }, { once: true });
       script.addEventListener("error", () => { plotlyLoading = null; reject(new Error("the Plotly bundle did not load")); }, { once: true });
       document.head.append(script);
     });
   }
   return plotlyLoading;
+}
+
+/**
+ * Start loading Plotly now, without waiting for it: a page with charts calls this before
+ * its data requests, so the 4.8 MB bundle downloads (and compiles off the main thread)
+ * while the API answers instead of after.
+ */
+export function preloadPlotly() {
+  plotlyReady().catch(() => null); // a failed load is reported by the chart that awaits it
 }
 
 const CONFIG = { responsive: true, displaylogo: false, modeBarButtonsToRemove: ["sendDataToCloud"] };
@@ -40,6 +50,7 @@ export function chart(id, label, { height } = {}) {
       if (spec.layout.height) plot.style.height = `${spec.layout.height}px`;
       await plotlyReady();
       await window.Plotly.react(plot, spec.data, spec.layout, CONFIG);
+      if (!performance.getEntriesByName("chart:first-drawn").length) performance.mark("chart:first-drawn");
     },
     /** Call `fetchWindow(tMin, tMax)` (null, null on reset) after a zoom on the x axis. */
     onZoom(fetchWindow) {

@@ -14,13 +14,17 @@ export async function render(root, ctx) {
   if (!uploads.length) { root.append(notice("No AE captures uploaded yet.")); return; }
   const upload = uploads.find((u) => u.id === Number(ctx.query.upload)) || uploads[0];
   const record = Number(ctx.query.record) || 0;
+  const x0Mm = ctx.query.x0_mm !== undefined && ctx.query.x0_mm !== "" && Number.isFinite(Number(ctx.query.x0_mm)) ? Number(ctx.query.x0_mm) : null;
   const pick = select(uploads.map((u) => [u.id, `#${u.id} ${u.machine} ${u.axis ?? ""} ${u.direction ?? ""} ${u.feed_mm_min ?? "?"} mm/min — ${u.original_filename}`]), upload.id, { id: "ae-upload" });
   pick.addEventListener("change", () => { window.location.hash = urls.aeView(pick.value); });
   const recPick = el("select", { id: "ae-record" });
-  recPick.addEventListener("change", () => { window.location.hash = urls.aeView(upload.id, recPick.value); });
+  recPick.addEventListener("change", () => { window.location.hash = urls.aeView(upload.id, recPick.value, x0Input.value); });
+  // Where the nut was when the record started (not in the file): makes positions absolute.
+  const x0Input = el("input", { id: "ae-x0", type: "number", step: "any", value: x0Mm ?? "", placeholder: "unknown" });
+  x0Input.addEventListener("change", () => { window.location.hash = urls.aeView(upload.id, recPick.value || record, x0Input.value); });
   const show3d = el("button", { type: "button", id: "ae-3d", disabled: true }, "Show hits in 3D");
   const msg = el("div", { "aria-live": "polite" });
-  root.append(el("div", { class: "toolbar" }, el("h2", {}, "Acoustic emission"), field("Capture", pick), field("Record", recPick), show3d), msg);
+  root.append(el("div", { class: "toolbar" }, el("h2", {}, "Acoustic emission"), field("Capture", pick), field("Record", recPick), field("Record start on the stroke (mm)", x0Input), show3d), msg);
 
   const wave = chart("waveform-chart", "AE waveform raw, filtered and envelope");
   const spec = chart("spectrum-chart", "AE spectrum and band energies");
@@ -77,16 +81,18 @@ export async function render(root, ctx) {
       await wave.draw(waveformChart(w));
       // Zoom asks the server for the visible window (ms on screen, s in the API).
       wave.onZoom(async (lo, hi) => {
+        const t0 = performance.now();
         const win = lo === null ? {} : { tMin: lo / 1e3, tMax: hi / 1e3 };
         const spec = waveformChart(await api.waveform(upload.id, rec?.index ?? record, 4000, win));
         if (lo !== null) spec.layout.xaxis = { ...spec.layout.xaxis, range: [lo, hi] };
         await wave.draw(spec);
+        wave.plot.dataset.refetchMs = String(Math.round(performance.now() - t0));
       });
     }).catch((e) => boxes.wave.replaceChildren(errorNotice(e, "Waveform"))),
     api.spectrum(upload.id, rec?.index ?? record).then((s) => spec.draw(spectrumChart(s))).catch((e) => boxes.spec.replaceChildren(errorNotice(e, "Spectrum"))),
     // The nut's position needs the upload's direction and feed: without them, say so.
     (upload.direction && upload.feed_mm_min
-      ? api.aePosition(upload.id, rec?.index ?? record).then(async (p) => {
+      ? api.aePosition(upload.id, rec?.index ?? record, x0Mm === null ? null : x0Mm / 1e3).then(async (p) => {
         await along.draw(aeAlongScrew(p, rec?.hits || []));
         enable3d(show3d, upload, p, rec?.hits || [], msg);
       }).catch((e) => boxes.along.replaceChildren(errorNotice(e, "AE along the screw")))
@@ -118,17 +124,24 @@ function featureTable(rec, units) {
     FEATURES.filter(([k]) => k in rec), { class: "metrics" });
 }
 
-/** Place the record's motion and hits on the 3D scene (nut travel from the record start). */
+/**
+ * Place the record's motion and hits on the 3D scene at the nut positions on the stroke:
+ * from the record's start position when it was given, else from an assumed start.
+ */
 function enable3d(button, upload, pos, hits, msg) {
   if (!upload.axis || !["X", "Y1", "Y2", "Z"].includes(upload.axis) || !pos.t?.length) return;
   button.disabled = false;
   button.addEventListener("click", async () => {
-    const start = upload.direction === "-" ? 1.4 : 0.1; // m: where the run starts on the stroke (not recorded; chosen)
+    const known = pos.x0_m !== null && pos.x0_m !== undefined;
+    // Unknown start: 0.1 m in from the end the run starts at (chosen, said on screen).
+    const [lo, hi] = pos.travel_m || [0, 1.5];
+    const start = known ? 0 : (upload.direction === "-" ? hi - 0.1 : lo + 0.1);
     const x = pos.x_m.map((v) => start + v);
     const ae_hits = hits.slice(0, 500).map((h) => ({ axis: upload.axis, position_m: interp(h.arrival_s, pos.t, x), t_s: h.arrival_s, amplitude_db: h.amplitude_db }));
     try {
       await api.viewerAnimation({ label: `AE upload ${upload.id}`, t_s: pos.t, axes: { [upload.axis]: x }, ae_hits });
-      msg.replaceChildren(notice(`Shown in the 3D view with ${ae_hits.length} hits. `), el("a", { href: "#/3d" }, "Open the 3D view"));
+      const where = known ? "" : ` The record's start position is unknown: assumed ${num(start * 1e3)} mm (enter it above to place the hits exactly).`;
+      msg.replaceChildren(notice(`Shown in the 3D view with ${ae_hits.length} hits.${where} `), el("a", { href: "#/3d" }, "Open the 3D view"));
     } catch (e) {
       msg.replaceChildren(errorNotice(e, "3D view"));
     }

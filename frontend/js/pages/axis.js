@@ -89,7 +89,7 @@ async function drawComparison(id, ch, box, metricsBox) {
   try {
     const cmp = await api.comparison(id, TRACE_POINTS);
     await ch.draw(comparisonOverlay(cmp));
-    metricsBox.replaceChildren(...metricsTables(cmp.metrics));
+    metricsBox.replaceChildren(...metricsTables(cmp.metrics, cmp.limits));
   } catch (e) {
     box.replaceChildren(errorNotice(e, "Comparison"));
     metricsBox.replaceChildren(notice("No metrics until the comparison job is done."));
@@ -97,7 +97,7 @@ async function drawComparison(id, ch, box, metricsBox) {
 }
 
 /** Residual metrics per signal, then per-move metrics, stops and reversals. */
-export function metricsTables(m) {
+export function metricsTables(m, limits = null) {
   const out = [];
   const units = m.units || {};
   const per = m.metrics || {};
@@ -106,8 +106,13 @@ export function metricsTables(m) {
     const stats = ["rms", "mean", "std", "max_abs", "p50", "p95", "p99"];
     out.push(el("h3", {}, "Residual (model − measured)"));
     const u = (n) => displayUnit(units[n], true);
+    const lim = (n) => limits?.signals?.[n];
     out.push(table([{ label: "signal", value: (n) => n }, { label: "unit", value: (n) => u(n).unit },
-      ...stats.map((s) => ({ label: s, value: (n) => num(per[n][s] * u(n).scale) }))], names, { class: "metrics" }));
+      ...stats.map((s) => ({ label: s, value: (n) => num(per[n][s] * u(n).scale) })),
+      { label: "rms limit", value: (n) => (lim(n) ? `${num(lim(n).rms_limit * u(n).scale)}${per[n].rms > lim(n).rms_limit ? " (exceeded)" : ""}` : "–") }],
+    names, { class: "metrics" }));
+    if (limits?.why) out.push(el("p", { class: "muted", id: "residual-limit-note" }, `Residual limit: ${limits.why}.`));
+    else if (limits?.rule) out.push(el("p", { class: "muted", id: "residual-limit-note" }, `Residual limit: the alarm rule "residual" warns when the rms of the ${limits.rule.signal} residual exceeds ${limits.rule.factor}× its rms in the reference calibration (parameter set #${limits.reference_set_id}).`));
   }
   const mm = m.moves_measured;
   if (mm?.moves?.length) {
