@@ -4,10 +4,22 @@ from __future__ import annotations
 
 import argparse
 
-from backend.commands import accounts, agent, backup, migrate_db, serve, simulate, upload, worker
-
 
 def build_parser() -> argparse.ArgumentParser:
+    # Imported here, not at module level: the AE sandbox's children (multiprocessing
+    # forkserver) re-import the main module, and the commands pull in the whole web stack
+    # (0.4 s per parsed upload when they were imported here).
+    from backend.commands import (
+        accounts,
+        agent,
+        backup,
+        migrate_db,
+        serve,
+        simulate,
+        upload,
+        worker,
+    )
+
     parser = argparse.ArgumentParser(
         prog="axiswatch", description="AxisWatch: condition monitoring for CNC feed drives."
     )
