@@ -1,11 +1,21 @@
 """Dashboard speed in real Chromium on the demo data plus a 1-hour trace and a
 10-million-sample AE capture.
 
-Prints ``RESULT overview_ms=<ms> axis_view_ms=<ms> zoom_refetch_ms=<ms>`` (medians of time
-to a fully drawn page, fresh page each time, browser cache warm; zoom: Plotly relayout to
-the re-fetched, redrawn chart), targets 1500 / 2000 / 300 ms. Baseline in the same run:
-fetching the 1-hour trace at full resolution (what a chart without server-side
-downsampling would need) and the axis view of the short demo trace.
+Time to a fully drawn page: from navigation to ``body[data-ready=true]`` with every chart
+of the page drawn (a page showing an error notice, or a chart without data, aborts the
+run). Measured after every upload's jobs are done, so the axis view draws the comparison.
+
+- ``COLD``: a fresh browser profile per load (empty HTTP and code cache: a first visit).
+- ``WARM``: one profile that has seen each page three times before (a returning user: HTTP
+  cache and Chromium's V8 code cache for the long-cached Plotly bundle).
+
+Prints ``RESULT overview_ms=<ms> axis_view_ms=<ms> zoom_refetch_ms=<ms>`` from the WARM
+medians (axis view: the slower of the 1-hour trace, whose comparison the model refuses
+beyond 120 s, and the demo trace with its comparison; zoom: Plotly relayout to the
+re-fetched, redrawn chart of the 1-hour trace), targets 1500 / 2000 / 300 ms, and
+``COLD ...`` with the first-visit medians. Per page it
+prints what the time went on (API responses, Plotly download and execution). Baselines in
+the same run: a 200 000-point trace fetch and the axis view of the short demo trace.
 
     .venv/bin/python benchmarks/ui_speed.py [--hours 1.0] [--ae-samples 10000000]
 """
@@ -22,10 +32,13 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import httpx
 import numpy as np
-from playwright.sync_api import sync_playwright
+from playwright.sync_api import BrowserContext, Page, Playwright, sync_playwright
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # run as a script
 
 from backend.ingest.sinumerik_writer import sinumerik_signal, write_sinumerik
 from tests.browser.conftest import ARGS, CHROMIUM  # the same Chromium, flags as the tests
@@ -104,6 +117,26 @@ def start(data: Path) -> tuple[subprocess.Popen[bytes], str]:
     raise SystemExit("server did not start")
 
 
+TARGETS = {"overview": 1500.0, "axis": 2000.0, "zoom": 300.0}
+
+# What a drawn page spent its time on, from the page's own performance entries (ms from
+# navigation start): API responses, the Plotly bundle's download and its execution.
+BREAKDOWN_JS = """() => {
+  const res = performance.getEntriesByType("resource");
+  const api = res.filter((r) => r.name.includes("/api/v1/"))
+    .map((r) => ({ path: new URL(r.name).pathname.replace("/api/v1", ""), start: r.startTime,
+                   end: r.responseEnd }));
+  const plotly = res.find((r) => r.name.includes("/vendor/plotly"));
+  const mark = (n) => performance.getEntriesByName(n)[0]?.startTime ?? null;
+  const nav = performance.getEntriesByType("navigation")[0];
+  return { api, html_end: nav.responseEnd, plotly_requested: mark("plotly:requested"),
+           plotly_fetched: plotly ? plotly.responseEnd : null,
+           plotly_transfer: plotly ? plotly.transferSize : null,
+           plotly_ready: mark("plotly:ready"), first_chart: mark("chart:first-drawn"),
+           ready: performance.now() };
+}"""
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hours", type=float, default=1.0)
@@ -113,13 +146,119 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         proc, url = start(Path(tmp) / "data")
         try:
-            run(url, args)
+            run(url, args, Path(tmp))
         finally:
             proc.terminate()
             proc.wait(30)
 
 
-def run(url: str, args: argparse.Namespace) -> None:
+# The model replays at most 120 s (sim_core.residuals): the 1-hour trace's comparison fails
+# with this message, and its axis view shows it in place of the comparison chart.
+REPLAY_LIMIT = "longer than the 120 s a replay accepts"
+
+
+def wait_for_jobs(client: httpx.Client, timeout_s: float = 900.0) -> None:
+    """Block until no job is queued or running; fail on a failed upload (but for the
+    replay limit of the long trace)."""
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < timeout_s:
+        jobs = client.get("/api/v1/jobs", params={"limit": 200}).json()
+        if not any(j["status"] in ("queued", "processing") for j in jobs):
+            uploads = client.get("/api/v1/uploads").json()
+            failed = [
+                u
+                for u in uploads
+                if u["status"] == "failed" and REPLAY_LIMIT not in (u["error"] or "")
+            ]
+            if failed:
+                raise SystemExit(f"uploads failed: {failed}")
+            print(f"all jobs done after {time.perf_counter() - t0:.1f} s", flush=True)
+            return
+        time.sleep(0.5)
+    raise SystemExit(f"jobs still running after {timeout_s} s")
+
+
+class Pages:
+    """Loads dashboard pages in one browser profile and times them."""
+
+    def __init__(self, pw: Playwright, profile: Path, url: str, cookies: list[Any]) -> None:
+        self.url = url
+        self.ctx: BrowserContext = pw.chromium.launch_persistent_context(
+            str(profile),
+            executable_path=str(CHROMIUM),
+            args=ARGS,
+            viewport={"width": 1400, "height": 1000},
+        )
+        self.ctx.add_cookies(cookies)
+        self.page: Page = self.ctx.pages[0] if self.ctx.pages else self.ctx.new_page()
+        self.errors: list[str] = []
+        self.page.on("pageerror", lambda exc: self.errors.append(str(exc)))
+
+    def close(self) -> None:
+        self.ctx.close()
+
+    def drawn(
+        self, path: str, charts: tuple[str, ...], allowed: str = "^$"
+    ) -> tuple[float, dict[str, Any]]:
+        """Time to a fully drawn ``path``: ``charts`` must each hold drawn data, and the page
+        show no error notice but one matching the regex ``allowed``."""
+        page = self.page
+        page.goto("about:blank")
+        t0 = time.monotonic()
+        page.goto(self.url + "/#" + path)
+        page.wait_for_selector("body[data-ready='true']", timeout=120_000)
+        ms = (time.monotonic() - t0) * 1e3
+        problems = page.evaluate(
+            """([charts, allowed]) => [
+              ...[...document.querySelectorAll('.notice.error')].map((n) => n.textContent)
+                .filter((text) => !new RegExp(allowed).test(text)),
+              ...charts.filter((id) => !(document.getElementById(id)?.data?.length))
+                .map((id) => `chart ${id} not drawn`)]""",
+            [list(charts), allowed],
+        )
+        if problems or self.errors:
+            raise SystemExit(f"{path}: the page is not fully drawn: {problems} {self.errors}")
+        return ms, page.evaluate(BREAKDOWN_JS)
+
+    def zoom(self, chart: str, lo: float, hi: float) -> float:
+        page = self.page
+        page.evaluate(f"() => delete document.getElementById('{chart}').dataset.refetchMs")
+        t0 = time.monotonic()
+        page.evaluate(
+            f"Plotly.relayout('{chart}', {{'xaxis.range[0]': {lo}, 'xaxis.range[1]': {hi}}})"
+        )
+        page.wait_for_function(
+            f"() => document.getElementById('{chart}').dataset.refetchMs !== undefined"
+        )
+        return (time.monotonic() - t0) * 1e3
+
+
+def describe(b: dict[str, Any]) -> str:
+    """One line: where a page's time went (ms from navigation start)."""
+    parts = [f"html {b['html_end']:.0f}"]
+    if b["api"]:
+        slow = max(b["api"], key=lambda r: r["end"] - r["start"])
+        last = max(b["api"], key=lambda r: r["end"])
+        parts.append(
+            f"{len(b['api'])} API calls {min(r['start'] for r in b['api']):.0f}-"
+            f"{last['end']:.0f} (slowest {slow['path']} {slow['end'] - slow['start']:.0f})"
+        )
+    if b["plotly_requested"] is not None:
+        cached = (
+            "from cache" if not b["plotly_transfer"] else f"{b['plotly_transfer'] / 1e6:.1f} MB"
+        )
+        fetched = b["plotly_fetched"] or b["plotly_requested"]
+        parts.append(
+            f"Plotly requested {b['plotly_requested']:.0f}, fetched {fetched:.0f} ({cached}), "
+            f"executed {b['plotly_ready']:.0f} (+{b['plotly_ready'] - fetched:.0f})"
+        )
+    if b["first_chart"] is not None:
+        parts.append(f"first chart {b['first_chart']:.0f}")
+    parts.append(f"ready {b['ready']:.0f}")
+    return "; ".join(parts)
+
+
+def run(url: str, args: argparse.Namespace, tmp: Path) -> None:
     client = httpx.Client(base_url=url, timeout=600)
     login = client.post("/api/v1/auth/login", json={"username": "bench", "password": PASSWORD})
     client.headers["X-CSRF-Token"] = login.json()["csrf_token"]
@@ -142,6 +281,7 @@ def run(url: str, args: argparse.Namespace) -> None:
         files={"file": ("big.npy", big_capture(args.ae_samples))},
     ).json()
     print(f"{args.ae_samples / 1e6:.0f} M-sample capture: {capture}", flush=True)
+    wait_for_jobs(client)
     t0 = time.perf_counter()
     full = client.get(f"/api/v1/uploads/{trace['id']}/trace", params={"max_points": 200_000})
     baseline_full_ms = (time.perf_counter() - t0) * 1e3
@@ -150,51 +290,96 @@ def run(url: str, args: argparse.Namespace) -> None:
         f"baseline: one trace fetch of {n_full} points per signal {baseline_full_ms:.0f} ms "
         "(the full 1.8 M would be 9x that)"
     )
-
+    axis_charts = ("trace-chart", "comparison-chart", "history-chart")
+    pages: dict[str, tuple[str, tuple[str, ...], str]] = {
+        "overview": ("/", ("uploads-chart",), "^$"),
+        "axis": (f"/axis/GEISS/Y1?upload={trace['id']}", axis_charts[::2], REPLAY_LIMIT),
+        "axis_demo": ("/axis/GEISS/Y1?upload=1", axis_charts, "^$"),
+        "ae": (
+            f"/ae?upload={capture['id']}",
+            ("waveform-chart", "spectrum-chart", "trend-chart"),
+            "^$",
+        ),
+    }
+    cookies = login_cookies(url)
+    cold: dict[str, list[float]] = {k: [] for k in pages}
+    warm: dict[str, list[float]] = {k: [] for k in pages}
+    how: dict[str, dict[str, Any]] = {}
     with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
-        ctx = browser.new_context(viewport={"width": 1400, "height": 1000})
-        ctx.request.post(
-            url + "/api/v1/auth/login", data={"username": "bench", "password": PASSWORD}
-        )
-        page = ctx.new_page()
-
-        def drawn(path: str) -> float:
-            page.goto("about:blank")
-            t0 = time.monotonic()
-            page.goto(url + "/#" + path)
-            page.wait_for_selector("body[data-ready='true']", timeout=120_000)
-            return (time.monotonic() - t0) * 1e3
-
-        drawn("/")  # warm the browser cache (Plotly)
-        overview = [drawn("/") for _ in range(args.repeats)]
-        axis_long = [drawn(f"/axis/GEISS/Y1?upload={trace['id']}") for _ in range(args.repeats)]
-        axis_demo = [drawn("/axis/GEISS/Y1?upload=1") for _ in range(args.repeats)]
-        ae_big = [drawn(f"/ae?upload={capture['id']}") for _ in range(args.repeats)]
-        drawn(f"/axis/GEISS/Y1?upload={trace['id']}")
-        zooms = []
-        for lo in (600.0, 1200.0, 1800.0, 2400.0, 3000.0):
-            page.evaluate("() => delete document.getElementById('trace-chart').dataset.refetchMs")
-            t0 = time.monotonic()
-            page.evaluate(
-                f"Plotly.relayout('trace-chart', {{'xaxis.range[0]': {lo}, "
-                f"'xaxis.range[1]': {lo + 30}}})"
-            )
-            page.wait_for_function(
-                "() => document.getElementById('trace-chart').dataset.refetchMs !== undefined"
-            )
-            zooms.append((time.monotonic() - t0) * 1e3)
-        browser.close()
+        for i in range(args.repeats):
+            for name, (path, charts, allowed) in pages.items():
+                p = Pages(pw, tmp / f"cold-{name}-{i}", url, cookies)
+                try:
+                    ms, b = p.drawn(path, charts, allowed)
+                finally:
+                    p.close()
+                cold[name].append(ms)
+                how[f"cold {name}"] = b
+        p = Pages(pw, tmp / "warm", url, cookies)
+        for _ in range(3):  # V8 caches a script's code on its 2nd load, uses it from the 3rd
+            for path, charts, allowed in pages.values():
+                p.drawn(path, charts, allowed)
+        for _ in range(args.repeats):
+            for name, (path, charts, allowed) in pages.items():
+                ms, how[f"warm {name}"] = p.drawn(path, charts, allowed)
+                warm[name].append(ms)
+        p.drawn(*pages["axis"])
+        zooms = [
+            p.zoom("trace-chart", lo, lo + 30) for lo in (600.0, 1200.0, 1800.0, 2400.0, 3000.0)
+        ]
+        p.drawn(*pages["ae"])
+        ae_ms = 1e3 * args.ae_samples / 1e6  # the capture's length in ms at 1 MHz
+        ae_zooms = [
+            p.zoom("waveform-chart", f * ae_ms, f * ae_ms + 20) for f in (0.1, 0.3, 0.5, 0.7, 0.9)
+        ]
+        p.close()
     med = statistics.median
+    for k, b in how.items():
+        print(f"{k:14s} {describe(b)}")
+    # The 1-hour trace has no comparison chart (replay limit): the axis view's figure is
+    # the slower of it and the demo trace's full view with the comparison.
+    axis_warm = max(med(warm["axis"]), med(warm["axis_demo"]))
+    for label, ms in (("COLD", cold), ("WARM", warm)):
+        print(
+            f"{label}: overview {[round(x) for x in ms['overview']]} ms; axis view 1 h trace "
+            f"{[round(x) for x in ms['axis']]} ms, demo trace {[round(x) for x in ms['axis_demo']]}"
+            f" ms; AE view of the big capture {[round(x) for x in ms['ae']]} ms"
+        )
     print(
-        f"overview {med(overview):.0f} ms; axis view 1 h trace {med(axis_long):.0f} ms, "
-        f"demo trace {med(axis_demo):.0f} ms; AE view of the big capture {med(ae_big):.0f} ms;"
-        f" zoom re-fetch {[round(z) for z in zooms]} ms"
+        f"zoom re-fetch: 1 h trace {[round(z) for z in zooms]} ms, "
+        f"AE waveform {[round(z) for z in ae_zooms]} ms"
     )
     print(
-        f"RESULT overview_ms={med(overview):.0f} axis_view_ms={med(axis_long):.0f} "
-        f"zoom_refetch_ms={med(zooms):.0f}"
+        "(the first cold AE view is the first after processing: it computes the filter and"
+        " the spectrum the later views take from the server's cache)"
     )
+    print(
+        f"COLD overview_ms={med(cold['overview']):.0f} "
+        f"axis_view_ms={max(med(cold['axis']), med(cold['axis_demo'])):.0f} "
+        f"ae_view_ms={med(cold['ae']):.0f}"
+    )
+    print(
+        f"WARM overview_ms={med(warm['overview']):.0f} axis_view_ms={axis_warm:.0f} "
+        f"ae_view_ms={med(warm['ae']):.0f} ae_zoom_refetch_ms={med(ae_zooms):.0f}"
+    )
+    result = {"overview": med(warm["overview"]), "axis": axis_warm, "zoom": med(zooms)}
+    missed = [f"{k} {v:.0f} > {TARGETS[k]:.0f} ms" for k, v in result.items() if v > TARGETS[k]]
+    print(
+        f"RESULT overview_ms={result['overview']:.0f} axis_view_ms={result['axis']:.0f} "
+        f"zoom_refetch_ms={result['zoom']:.0f}"
+    )
+    print("targets met (warm)" if not missed else f"targets MISSED (warm): {', '.join(missed)}")
+
+
+def login_cookies(url: str) -> list[Any]:
+    """One browser login (the login endpoint is rate-limited): its cookies for every profile."""
+    r = httpx.post(url + "/api/v1/auth/login", json={"username": "bench", "password": PASSWORD})
+    r.raise_for_status()
+    host = httpx.URL(url).host
+    return [
+        {"name": c.name, "value": c.value, "domain": host, "path": c.path or "/"}
+        for c in r.cookies.jar
+    ]
 
 
 if __name__ == "__main__":
