@@ -33,6 +33,7 @@ from backend.observability import metrics
 from backend.observability import routes as operations
 from backend.observability.logs import use_json
 from backend.observability.requests import RequestMiddleware
+from backend.services import uploads as uploads_service
 from backend.settings import Settings, get_settings
 from backend.storage import single_writer, spool
 from backend.viewer import Viewer
@@ -55,6 +56,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         swept = spool.sweep(settings.spool_dir)
         if swept:
             log.warning("removed %d unacknowledged spool file(s) left by an earlier run", swept)
+        if orphans := uploads_service.sweep_blobs(db):
+            log.warning("removed %d unacknowledged blob file(s) left by an earlier run", orphans)
         if settings.demo:
             demo.install(db, settings)
         app.state.runner.start()

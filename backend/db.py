@@ -18,6 +18,8 @@ from typing import Any
 from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.orm import Session, sessionmaker
 
+from backend.storage.blobs import blob_store
+
 READ_ONLY = "axiswatch_read_only"
 
 
@@ -68,6 +70,8 @@ class Database:
         # instead of spinning in SQLite's busy handler (which gives up after the busy
         # timeout with "database is locked" when a big upload holds the write lock long).
         self._writer = threading.RLock() if url.startswith("sqlite") else None
+        # Upload content and AE samples as files beside a SQLite file (backend/storage/blobs.py)
+        self.blobs = blob_store(url)
 
     @contextmanager
     def write(self) -> Iterator[Session]:

@@ -95,7 +95,8 @@ class Axis(Base):
 
 
 class Upload(Base):
-    """An uploaded file. Its content lives in :class:`UploadChunk` rows of the same database."""
+    """An uploaded file. Its content is the file ``content_key`` of the blob store beside a
+    SQLite database (:mod:`backend.storage.blobs`), else :class:`UploadChunk` rows."""
 
     __tablename__ = "uploads"
     __table_args__ = (
@@ -122,6 +123,8 @@ class Upload(Base):
     label: Mapped[str] = mapped_column(String(128), default="")
     # What parsing found (signal / record counts, sample rates, axes), for listings.
     summary: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
+    # Key of the content's file in the blob store; NULL: the content is in upload_chunks.
+    content_key: Mapped[str | None] = mapped_column(String(100), nullable=True, default=None)
 
     machine: Mapped[Machine] = relationship()
     axis: Mapped[Axis | None] = relationship()
@@ -234,8 +237,10 @@ class ParameterSet(Base):
 
 
 class AERecordRow(Base):
-    """One AE record (a transient or a TiePie record) of an upload, samples in volts as a
-    little-endian float32 BLOB (the instruments' 12-16 bit ADCs lose nothing in float32)."""
+    """One AE record (a transient or a TiePie record) of an upload, samples in volts as
+    little-endian float32 (the instruments' 12-16 bit ADCs lose nothing in float32): ``n``
+    values from value ``samples_offset`` of the blob file ``samples_key`` (SQLite), else the
+    ``samples`` BLOB."""
 
     __tablename__ = "ae_records"
     __table_args__ = (UniqueConstraint("upload_id", "index"),)
@@ -250,7 +255,9 @@ class AERecordRow(Base):
     time_s: Mapped[float | None] = mapped_column(Float, nullable=True)
     threshold_v: Mapped[float | None] = mapped_column(Float, nullable=True)
     n: Mapped[int] = mapped_column(Integer)
-    samples: Mapped[bytes] = mapped_column(LargeBinary)
+    samples: Mapped[bytes] = mapped_column(LargeBinary)  # empty when samples_key is set
+    samples_key: Mapped[str | None] = mapped_column(String(64), nullable=True, default=None)
+    samples_offset: Mapped[int | None] = mapped_column(BigInteger, nullable=True, default=None)
 
 
 class IdempotencyKey(Base):

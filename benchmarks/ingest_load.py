@@ -15,7 +15,8 @@ then for ``--duration-s``:
 - the server's RSS (main process) is sampled every 2 s.
 
 Afterwards the server is stopped and every acknowledged upload is looked up in the SQLite
-file (read-only): present, same SHA-256, all bytes in ``upload_chunks`` — else ``lost``.
+file (read-only): present, and its stored content (blob file or ``upload_chunks``) re-hashes
+to the SHA-256 the uploader computed — else ``lost``.
 
 Prints ``RESULT uploads_per_s=<x> p99_upload_s=<s> p99_read_ms=<ms> errors=<n> lost=<n>``
 and a ``DETAIL`` line (p50s, the 10 MB p99, MB/s, busy answers, RSS first/max/last).
@@ -45,6 +46,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from backend.agent.client import read_token
 from tests.backend.agent_support import make_token_file
+from tests.backend.stored import stored_content
 from tests.conftest import Server, start_server
 
 MiB = 1024 * 1024
@@ -205,13 +207,10 @@ def lost_uploads(server: Server, acked: list[tuple[int, str, int]]) -> list[str]
     try:
         lost = []
         for upload_id, sha, size in acked:
-            row = con.execute(
-                "SELECT u.sha256, (SELECT coalesce(sum(length(data)), 0) FROM upload_chunks c "
-                "WHERE c.upload_id = u.id) FROM uploads u WHERE u.id = ?",
-                (upload_id,),
-            ).fetchone()
-            if row is None or row[0] != sha or row[1] != size:
-                lost.append(f"upload {upload_id}: {row}")
+            row = con.execute("SELECT sha256 FROM uploads WHERE id = ?", (upload_id,)).fetchone()
+            data = stored_content(con, upload_id) if row else b""
+            if row is None or row[0] != sha or hashlib.sha256(data).hexdigest() != sha:
+                lost.append(f"upload {upload_id}: {row}, {len(data)} of {size} bytes")
         return lost
     finally:
         con.close()

@@ -1,4 +1,5 @@
-"""AE records in and out of the database (samples as float32 BLOBs)."""
+"""AE records in and out of the database (samples as float32: a blob file beside a SQLite
+database, else BLOBs)."""
 
 from __future__ import annotations
 
@@ -6,19 +7,26 @@ from collections.abc import Sequence
 from datetime import UTC, datetime
 
 import numpy as np
-from sqlalchemy import insert, select
-from sqlalchemy.orm import Session
+from sqlalchemy import event, insert, select
+from sqlalchemy.orm import QueryContext, Session
 
 from backend.ingest.ae_sandbox import SpooledCapture
 from backend.models import AERecordRow, Result
+from backend.storage.blobs import BlobStore, blob_store
 
 _F32 = np.dtype("<f4")
 CAPTURE = "ae_capture"
 
 
-def store_capture(session: Session, upload_id: int, capture: SpooledCapture) -> None:
-    """Insert an upload's records, one at a time from the sandbox's samples file (memory
-    holds one record), and the file's metadata (and instrument hit table)."""
+def store_capture(
+    session: Session, upload_id: int, capture: SpooledCapture, samples_key: str | None = None
+) -> None:
+    """Insert an upload's records and the file's metadata (and instrument hit table).
+
+    With ``samples_key`` (the sandbox's samples file, already moved into the blob store)
+    the rows point into that file; else each record's samples are copied in as a BLOB,
+    one record at a time from the sandbox's samples file (memory holds one record).
+    """
     for i, rec in enumerate(capture.records):
         session.execute(
             insert(AERecordRow).values(
@@ -31,7 +39,9 @@ def store_capture(session: Session, upload_id: int, capture: SpooledCapture) -> 
                 time_s=rec.time_s,
                 threshold_v=rec.threshold_v,
                 n=rec.n,
-                samples=capture.samples(rec).tobytes(),
+                samples=b"" if samples_key else capture.samples(rec).tobytes(),
+                samples_key=samples_key,
+                samples_offset=rec.offset if samples_key else None,
             )
         )
     session.add(
@@ -60,8 +70,23 @@ def record_rows(session: Session, upload_id: int) -> Sequence[AERecordRow]:
 
 
 def samples(row: AERecordRow) -> np.ndarray:
-    """The record's samples, V, float64."""
-    return np.frombuffer(row.samples, dtype=_F32).astype(np.float64)
+    """The record's samples, V, float64 (only this record is read from its file)."""
+    if row.samples_key is None:
+        return np.frombuffer(row.samples, dtype=_F32).astype(np.float64)
+    store: BlobStore | None = row.__dict__.get("_blobs")
+    if store is None:
+        raise RuntimeError("an AE record with a samples file was not loaded from a SQLite session")
+    offset = 4 * int(row.samples_offset or 0)
+    x = np.fromfile(store.path(row.samples_key), dtype=_F32, count=row.n, offset=offset)
+    if x.size != row.n:
+        raise RuntimeError(f"the samples file of AE record {row.id} is short")
+    return x.astype(np.float64)
+
+
+@event.listens_for(AERecordRow, "load")
+def _remember_blob_store(row: AERecordRow, context: QueryContext) -> None:
+    # a record knows where its samples file is, also after its session closed
+    row.__dict__["_blobs"] = blob_store(context.session.get_bind().engine.url)
 
 
 def _jsonable(value: object) -> object:

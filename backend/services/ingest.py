@@ -40,13 +40,19 @@ class AxisInfo:
 @dataclass
 class Ingested:
     """The parse result of one upload: its resolved kind, a summary, what to persist in the
-    upload's transaction, and which jobs to queue."""
+    upload's transaction, and which jobs to queue.
+
+    ``persist(session, upload_id, samples_key)`` writes the parsed rows; ``samples_file`` is
+    the AE sandbox's samples file, which the caller may move into the blob store first and
+    name by ``samples_key`` (else ``None``: the samples are copied into the database).
+    """
 
     kind: str
     summary: dict[str, Any]
-    persist: Callable[[Session, int], object]
+    persist: Callable[[Session, int, str | None], object]
     jobs: tuple[str, ...] = field(default=())
     job_args: dict[str, dict[str, Any]] = field(default_factory=dict)
+    samples_file: Path | None = None
 
 
 def ingest(
@@ -92,7 +98,7 @@ def _trace(kind: str, trace: Trace) -> Ingested:
     return Ingested(
         kind,
         summary,
-        lambda session, upload_id: store_signals(session, upload_id, trace),
+        lambda session, upload_id, _samples_key: store_signals(session, upload_id, trace),
         jobs=("compare",),
     )
 
@@ -109,8 +115,11 @@ def _ae(capture: SpooledCapture) -> Ingested:
     return Ingested(
         capture.kind,
         summary,
-        lambda session, upload_id: store_capture(session, upload_id, capture),
+        lambda session, upload_id, samples_key: store_capture(
+            session, upload_id, capture, samples_key
+        ),
         jobs=("ae_features",) if capture.records else (),
+        samples_file=capture.samples_path if capture.records else None,
     )
 
 

@@ -1,9 +1,12 @@
 """Make a spooled upload durable: validate its metadata, then one short write transaction.
 
-The slow part (receiving the body) happened before, into the spool file; here the
-file is copied into ``upload_chunks`` rows together with its ``uploads`` row in one
-``BEGIN IMMEDIATE`` transaction, so a row can never exist without its content and a
-slow client never holds the write lock. The 201 is sent only after the commit.
+The slow part (receiving the body) happened before, into the spool file; here it is
+parsed in full, then (beside SQLite) fsync'd and renamed into the blob store with the AE
+samples file (:mod:`backend.storage.blobs`), and the ``uploads`` row naming them is
+committed in one short ``BEGIN IMMEDIATE`` transaction. On PostgreSQL the file is copied
+into ``upload_chunks`` rows in that transaction instead. Either way a row never exists
+without its content, a slow client never holds the write lock, and the 201 is sent only
+after the commit.
 """
 
 from __future__ import annotations
@@ -22,8 +25,9 @@ from sqlalchemy.orm import Session
 
 from backend.db import Database
 from backend.ingest.sniff import HEAD_BYTES, KINDS, sniff_kind
-from backend.models import Axis, IdempotencyKey, Job, Machine, Upload, UploadChunk
+from backend.models import AERecordRow, Axis, IdempotencyKey, Job, Machine, Upload, UploadChunk
 from backend.services.ingest import AxisInfo, ingest, samples_path
+from backend.storage.blobs import BlobStore, blob_store
 from backend.storage.spool import SPOOL_SUFFIX, SpooledFile
 
 MM_PER_MIN = 1e-3 / 60.0  # 1 mm/min in m/s
@@ -134,11 +138,21 @@ def store(
             return existing, False
         # The slow part, outside any transaction: parse the whole file.
         ingested = ingest(spooled.path, kind, spooled.head, fields or {}, axes)
+        # Beside SQLite the bytes become files before the (then short) write transaction:
+        # fsync'd and renamed into the blob store, so the commit below only names them.
+        content_key = samples_key = None
+        blobs = db.blobs
+        if blobs is not None:
+            content_key = blobs.put(spooled.path, blobs.content_key(spooled.sha256))
+            if ingested.samples_file is not None:
+                samples_key = blobs.put(ingested.samples_file, blobs.new_samples_key())
         with db.write() as session:
             machine, axis, _ = _resolve_axis(session, meta)
             existing = session.scalar(select(Upload.id).where(Upload.sha256 == spooled.sha256))
             if existing is not None:  # the same file arrived twice at once
                 _remember_key(session, idempotency_key, existing)
+                if blobs is not None and samples_key is not None:  # the other upload has
+                    blobs.path(samples_key).unlink(missing_ok=True)  # its own samples file
                 return existing, False
             upload = Upload(
                 machine_id=machine.id,
@@ -154,11 +168,13 @@ def store(
                 summary=ingested.summary,
                 is_demo=meta.is_demo,
                 label=meta.label,
+                content_key=content_key,
             )
             session.add(upload)
             session.flush()
-            _write_chunks(session, upload.id, spooled.path, chunk_bytes)
-            ingested.persist(session, upload.id)
+            if content_key is None:
+                _write_chunks(session, upload.id, spooled.path, chunk_bytes)
+            ingested.persist(session, upload.id, samples_key)
             _remember_key(session, idempotency_key, upload.id)
             session.add_all(
                 Job(upload_id=upload.id, kind=k, args=ingested.job_args.get(k, {}))
@@ -220,6 +236,10 @@ def store_bytes(
 
 def iter_content(session: Session, upload_id: int) -> Iterator[bytes]:
     """The stored content, chunk by chunk, in order."""
+    key = session.scalar(select(Upload.content_key).where(Upload.id == upload_id))
+    if key is not None:
+        yield from _blobs(session).read(key)
+        return
     seqs = session.scalars(
         select(UploadChunk.seq).where(UploadChunk.upload_id == upload_id).order_by(UploadChunk.seq)
     ).all()
@@ -234,6 +254,12 @@ def iter_content(session: Session, upload_id: int) -> Iterator[bytes]:
 
 
 def stored_size(session: Session, upload_id: int) -> int:
+    key = session.scalar(select(Upload.content_key).where(Upload.id == upload_id))
+    if key is not None:
+        try:
+            return _blobs(session).size(key)
+        except FileNotFoundError:
+            return 0
     return int(
         session.scalar(
             select(func.coalesce(func.sum(func.length(UploadChunk.data)), 0)).where(
@@ -242,6 +268,31 @@ def stored_size(session: Session, upload_id: int) -> int:
         )
         or 0
     )
+
+
+def sweep_blobs(db: Database) -> int:
+    """Remove blob files no row names (a crash between rename and commit); at start-up."""
+    if db.blobs is None:
+        return 0
+    with db.write() as session:  # no upload can commit a new key meanwhile
+        named = set(
+            session.scalars(select(Upload.content_key).where(Upload.content_key.is_not(None)))
+        )
+        named |= set(
+            session.scalars(
+                select(AERecordRow.samples_key)
+                .where(AERecordRow.samples_key.is_not(None))
+                .distinct()
+            )
+        )
+        return db.blobs.sweep(k for k in named if k)
+
+
+def _blobs(session: Session) -> BlobStore:
+    store = blob_store(session.get_bind().engine.url)
+    if store is None:
+        raise RuntimeError("an upload names a content file but the database is not SQLite")
+    return store
 
 
 def _resolve_axis(session: Session, meta: UploadMeta) -> tuple[Machine, Axis | None, AxisInfo]:

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from tests.backend import stored
+
 REPO = Path(__file__).resolve().parents[2]
 
 
@@ -83,7 +85,5 @@ def upload_rows(db_path: Path) -> list[tuple[int, str, int]]:
 
 
 def stored_content(con: sqlite3.Connection, upload_id: int) -> bytes:
-    rows = con.execute(
-        "SELECT data FROM upload_chunks WHERE upload_id = ? ORDER BY seq", (upload_id,)
-    ).fetchall()
-    return b"".join(r[0] for r in rows)
+    """The stored bytes of an upload (:func:`tests.backend.stored.stored_content`)."""
+    return stored.stored_content(con, upload_id)

@@ -7,8 +7,9 @@ round. Right after each kill,
 before anything restarts, a copy of the database file (with its WAL) is opened and checked:
 
 - ``PRAGMA integrity_check`` is ``ok``;
-- every upload that got a 2xx is there, under its SHA-256, with complete content
-  (``upload_chunks`` in ``seq`` order re-hashed) and its ``Idempotency-Key`` row;
+- every upload that got a 2xx is there, under its SHA-256, with complete content (its
+  blob file, or ``upload_chunks`` in ``seq`` order, re-hashed), its AE samples files whole,
+  and its ``Idempotency-Key`` row;
 - no content is stored twice.
 
 After each restart every uploader first re-sends one already acknowledged request with
@@ -45,6 +46,7 @@ import pytest
 from backend.agent.client import read_token
 from backend.demo_traces import simulated_trace_xml
 from tests.backend.agent_support import make_token_file, npy_bytes
+from tests.backend.stored import stored_content
 from tests.conftest import Server, start_server
 
 ROUNDS = int(os.environ.get("AXISWATCH_CRASH_ROUNDS", "3"))
@@ -255,6 +257,8 @@ class Harness:
             src = self.data_dir / f"axiswatch.db{suffix}"
             if src.exists():
                 shutil.copyfile(src, copy / src.name)
+        if (self.data_dir / "blobs").exists():  # immutable files: audited where they are
+            (copy / "blobs").symlink_to(self.data_dir / "blobs")
         con = sqlite3.connect(copy / "axiswatch.db")  # read-write: replays the WAL copy
         try:
             result = con.execute("PRAGMA integrity_check").fetchone()[0]
@@ -277,15 +281,17 @@ class Harness:
                 if row is None:
                     self.report.lost.append(key)
                     continue
-                data = b"".join(
-                    r[0]
-                    for r in con.execute(
-                        "SELECT data FROM upload_chunks WHERE upload_id = ? ORDER BY seq",
-                        (row[0],),
-                    )
-                )
+                data = stored_content(con, row[0])
                 if hashlib.sha256(data).hexdigest() != attempt.sha256 or row[1] != len(data):
                     self.report.corrupt.append(f"{when}: {key} content does not match")
+                for samples_key, first, n in con.execute(
+                    "SELECT samples_key, samples_offset, n FROM ae_records "
+                    "WHERE upload_id = ? AND samples_key IS NOT NULL",
+                    (row[0],),
+                ):
+                    path = copy / "blobs" / samples_key
+                    if not path.exists() or path.stat().st_size < 4 * (first + n):
+                        self.report.corrupt.append(f"{when}: {key} samples file short/missing")
                 if upload_id is not None and row[0] != upload_id:
                     self.report.corrupt.append(f"{when}: {key} id {row[0]}, answered {upload_id}")
                 if upload_id is not None:

@@ -12,6 +12,7 @@ import httpx
 import numpy as np
 import pytest
 
+from tests.backend.stored import stored_content
 from tests.conftest import Server
 
 
@@ -35,23 +36,23 @@ def wav_bytes(seed: int, n: int = 20_000) -> bytes:
 
 
 def db_counts(server: Server) -> tuple[int, int]:
-    """(uploads rows, upload_chunks rows), read straight from the SQLite file."""
+    """(uploads rows, stored pieces of content: upload_chunks rows + blob files), read
+    straight from the data directory."""
     con = sqlite3.connect(f"file:{server.db_path}?mode=ro", uri=True)
     try:
         uploads = con.execute("SELECT count(*) FROM uploads").fetchone()[0]
         chunks = con.execute("SELECT count(*) FROM upload_chunks").fetchone()[0]
-        return int(uploads), int(chunks)
     finally:
         con.close()
+    blobs = server.db_path.parent / "blobs"
+    files = sum(1 for p in blobs.rglob("*") if p.is_file()) if blobs.exists() else 0
+    return int(uploads), int(chunks) + files
 
 
 def stored_bytes(server: Server, upload_id: int) -> bytes:
     con = sqlite3.connect(f"file:{server.db_path}?mode=ro", uri=True)
     try:
-        rows = con.execute(
-            "SELECT data FROM upload_chunks WHERE upload_id = ? ORDER BY seq", (upload_id,)
-        ).fetchall()
-        return b"".join(r[0] for r in rows)
+        return stored_content(con, upload_id)
     finally:
         con.close()
 
