@@ -1,10 +1,16 @@
 """``axiswatch migrate-db``: move an embedded (SQLite) install into PostgreSQL.
 
 Every table is copied in foreign-key order into a freshly migrated, empty target, upload
-content included (the ``upload_chunks`` rows, streamed a batch at a time so a large install
-never sits in memory), sequences are moved past the copied ids, and then every upload's
-content is read back *from the target* and its sha256 checked against the upload's record.
-Stop the app first: the source must not change during the move.
+content included, streamed a batch at a time so a large install never sits in memory.
+PostgreSQL has no blob store (:mod:`backend.storage.blobs`), so what the source keeps in
+blob files moves into the database: an upload's content file becomes ``upload_chunks``
+rows (``AXISWATCH_BLOB_CHUNK_BYTES`` each, as the app writes them) and its content key is
+NULL in the target; an AE record's ``n`` float32 from ``samples_offset`` of its samples
+file become its ``samples`` BLOB (key and offset NULL). Uploads stored before the blob
+store (``upload_chunks`` already) are copied as they are. Then sequences are moved past
+the copied ids, and every upload's content is read back *from the target* and its sha256
+checked against the upload's record (and every AE record's samples against ``4 * n``
+bytes). Stop the app first: the source must not change during the move.
 """
 
 from __future__ import annotations
@@ -13,18 +19,23 @@ import argparse
 import hashlib
 import sys
 import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import TextIO
+from typing import IO, Any, TextIO
 
 from sqlalchemy import Connection, Table, func, insert, select, text
 
 from backend import migrations
 from backend.db import Database
-from backend.models import Base, Upload, UploadChunk
+from backend.models import AERecordRow, Base, Upload, UploadChunk
+from backend.storage.blobs import BlobStore
 
-# Rows per insert batch, and the byte budget per batch of upload chunks (1 MiB each).
+# Rows per insert batch, and the byte budget per batch of upload chunks (1 MiB each) or AE
+# records (samples inline): memory holds one batch, plus one record.
 BATCH_ROWS = 500
 BATCH_BYTES = 32 * 1024 * 1024
+
+Row = dict[str, Any]
 
 
 class MigrationError(RuntimeError):
@@ -51,16 +62,28 @@ def run(args: argparse.Namespace) -> int:
     if not source.is_file():
         print(f"axiswatch migrate-db: no database at {source}", file=sys.stderr)
         return 2
+    from backend.settings import get_settings
+
+    chunk_bytes = get_settings(data_dir=args.from_data_dir).blob_chunk_bytes
     try:
-        migrate(f"sqlite:///{source.resolve()}", args.to, out=sys.stdout)
+        migrate(f"sqlite:///{source.resolve()}", args.to, chunk_bytes=chunk_bytes, out=sys.stdout)
     except MigrationError as exc:
         print(f"axiswatch migrate-db: {exc}", file=sys.stderr)
         return 1
     return 0
 
 
-def migrate(source_url: str, target_url: str, *, out: TextIO | None = None) -> dict[str, int]:
-    """Copy ``source_url`` into ``target_url``; return rows copied per table."""
+def migrate(
+    source_url: str,
+    target_url: str,
+    *,
+    chunk_bytes: int = 1024 * 1024,
+    out: TextIO | None = None,
+) -> dict[str, int]:
+    """Copy ``source_url`` into ``target_url``; return rows written per table.
+
+    ``chunk_bytes`` is the size of the ``upload_chunks`` rows made from content files.
+    """
     src, dst = Database(source_url), Database(target_url)
     try:
         migrations.upgrade(src.engine)  # what the app would do at its next start anyway
@@ -68,8 +91,21 @@ def migrate(source_url: str, target_url: str, *, out: TextIO | None = None) -> d
         copied: dict[str, int] = {}
         with src.engine.connect() as s, dst.engine.connect() as d:
             _require_empty(d)
-            for table in Base.metadata.sorted_tables:
-                copied[table.name] = _copy_table(s, d, table, out)
+            samples = _SamplesReader(src.blobs)
+            try:
+                for table in Base.metadata.sorted_tables:
+                    if table.name == Upload.__tablename__:
+                        copied[table.name] = _copy_table(s, d, table, out, _no_content_key)
+                    elif table.name == AERecordRow.__tablename__:
+                        copied[table.name] = _copy_table(s, d, table, out, samples.inline)
+                    else:
+                        copied[table.name] = _copy_table(s, d, table, out)
+                    if table.name == UploadChunk.__tablename__:
+                        copied[table.name] += _chunk_content_files(
+                            s, d, src.blobs, chunk_bytes, out
+                        )
+            finally:
+                samples.close()
             if d.dialect.name == "postgresql":
                 _advance_sequences(d)
             d.commit()
@@ -89,17 +125,28 @@ def _require_empty(d: Connection) -> None:
             )
 
 
-def _copy_table(s: Connection, d: Connection, table: Table, out: TextIO | None) -> int:
+def _copy_table(
+    s: Connection,
+    d: Connection,
+    table: Table,
+    out: TextIO | None,
+    transform: Callable[[Row], Row] | None = None,
+) -> int:
     total = int(s.scalar(select(func.count()).select_from(table)) or 0)
     order = list(table.primary_key.columns)
     started = time.monotonic()
-    done, batch, batch_bytes = 0, [], 0
+    done, batch_bytes = 0, 0
+    batch: list[Row] = []
     rows = s.execution_options(yield_per=BATCH_ROWS).execute(select(table).order_by(*order))
     for row in rows:
         values = dict(row._mapping)
+        if transform is not None:
+            values = transform(values)
         batch.append(values)
         if table.name == UploadChunk.__tablename__:
             batch_bytes += len(values["data"])
+        elif table.name == AERecordRow.__tablename__:
+            batch_bytes += len(values["samples"])
         if len(batch) >= BATCH_ROWS or batch_bytes >= BATCH_BYTES:
             d.execute(insert(table), batch)
             done += len(batch)
@@ -110,6 +157,107 @@ def _copy_table(s: Connection, d: Connection, table: Table, out: TextIO | None) 
         done += len(batch)
     _say(out, f"\r  {table.name}: {done}/{total} rows ({time.monotonic() - started:.1f} s)")
     return done
+
+
+def _no_content_key(row: Row) -> Row:
+    """The target keeps the content in ``upload_chunks`` (written by _chunk_content_files)."""
+    return {**row, "content_key": None}
+
+
+def _chunk_content_files(
+    s: Connection, d: Connection, blobs: BlobStore | None, chunk_bytes: int, out: TextIO | None
+) -> int:
+    """``upload_chunks`` rows for every source upload whose content is a blob file."""
+    uploads = s.execute(
+        select(Upload.id, Upload.content_key)
+        .where(Upload.content_key.is_not(None))
+        .order_by(Upload.id)
+    ).all()
+    if not uploads:
+        return 0
+    if blobs is None:
+        raise MigrationError("the source names content files but is not a SQLite file")
+    started = time.monotonic()
+    done, batch_bytes = 0, 0
+    batch: list[Row] = []
+    for i, (upload_id, key) in enumerate(uploads, 1):
+        for seq, data in enumerate(_read_chunks(blobs, str(key), chunk_bytes, upload_id)):
+            batch.append({"upload_id": upload_id, "seq": seq, "data": data})
+            batch_bytes += len(data)
+            if len(batch) >= BATCH_ROWS or batch_bytes >= BATCH_BYTES:
+                d.execute(insert(UploadChunk), batch)
+                done += len(batch)
+                batch, batch_bytes = [], 0
+        _say(out, f"\r  upload content files: {i}/{len(uploads)} uploads", end="")
+    if batch:
+        d.execute(insert(UploadChunk), batch)
+        done += len(batch)
+    _say(
+        out,
+        f"\r  upload content files: {len(uploads)}/{len(uploads)} uploads, {done} chunks "
+        f"({time.monotonic() - started:.1f} s)",
+    )
+    return done
+
+
+def _read_chunks(blobs: BlobStore, key: str, chunk_bytes: int, upload_id: int) -> Iterator[bytes]:
+    try:
+        f = blobs.path(key).open("rb")
+    except (OSError, ValueError) as exc:
+        raise MigrationError(
+            f"the content file of upload {upload_id} cannot be read: {exc}"
+        ) from None
+    with f:
+        while chunk := f.read(chunk_bytes):
+            yield chunk
+
+
+class _SamplesReader:
+    """Turns AE rows that point into a samples file into rows with their samples BLOB.
+
+    Rows come in id order, so one upload's records (one file) follow each other: the file
+    stays open until the next one is needed, and only one record is read at a time.
+    """
+
+    def __init__(self, blobs: BlobStore | None) -> None:
+        self.blobs = blobs
+        self.key: str | None = None
+        self.file: IO[bytes] | None = None
+
+    def inline(self, row: Row) -> Row:
+        key = row["samples_key"]
+        if key is None:
+            return row
+        f = self._open(key, row)
+        f.seek(4 * int(row["samples_offset"] or 0))
+        data = f.read(4 * int(row["n"]))
+        if len(data) != 4 * int(row["n"]):
+            raise MigrationError(
+                f"the samples file {key} of AE record {row['id']} (upload {row['upload_id']}) "
+                f"is short: {len(data)} of {4 * int(row['n'])} bytes"
+            )
+        return {**row, "samples": data, "samples_key": None, "samples_offset": None}
+
+    def _open(self, key: str, row: Row) -> IO[bytes]:
+        if self.file is not None and key == self.key:
+            return self.file
+        self.close()
+        if self.blobs is None:
+            raise MigrationError("the source names AE samples files but is not a SQLite file")
+        try:
+            self.file = self.blobs.path(key).open("rb")
+        except (OSError, ValueError) as exc:
+            raise MigrationError(
+                f"the samples file of AE record {row['id']} (upload {row['upload_id']}) "
+                f"cannot be read: {exc}"
+            ) from None
+        self.key = key
+        return self.file
+
+    def close(self) -> None:
+        if self.file is not None:
+            self.file.close()
+        self.file, self.key = None, None
 
 
 def _advance_sequences(d: Connection) -> None:
@@ -150,9 +298,23 @@ def _verify_uploads(dst: Database, out: TextIO | None) -> None:
             if digest.hexdigest() != sha256 or n != size:
                 bad.append(upload_id)
             _say(out, f"\r  verified {i}/{len(uploads)} uploads", end="")
+        # PostgreSQL reads a TOASTed value's length from its header, not its bytes
+        short = conn.scalars(
+            select(AERecordRow.upload_id)
+            .where(func.length(AERecordRow.samples) != 4 * AERecordRow.n)
+            .distinct()
+            .order_by(AERecordRow.upload_id)
+        ).all()
+        unmoved = conn.scalars(
+            select(Upload.id).where(Upload.content_key.is_not(None)).order_by(Upload.id)
+        ).all()
     _say(out, f"\r  verified {len(uploads)}/{len(uploads)} uploads (sha256)")
     if bad:
         raise MigrationError(f"sha256 mismatch after the move for upload(s) {bad}")
+    if short:
+        raise MigrationError(f"AE samples not 4 * n bytes after the move for upload(s) {short}")
+    if unmoved:
+        raise MigrationError(f"upload(s) {unmoved} still name a content file in the target")
 
 
 def _say(out: TextIO | None, line: str, end: str = "\n") -> None:
