@@ -56,6 +56,9 @@ def run(args: argparse.Namespace) -> int:
             print(f"axiswatch serve: {exc}", file=sys.stderr)
             return 2
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s")
+    from backend.observability.memory import return_freed_memory
+
+    return_freed_memory()  # before any worker thread exists
     app = create_app(settings)
     print(
         f"AxisWatch dashboard: http://{settings.host}:{settings.port}/  "

@@ -94,6 +94,9 @@ def run(settings: Settings, *, threads: int = 1, name: str | None = None) -> int
     signal.signal(signal.SIGTERM, _on_signal)
     signal.signal(signal.SIGINT, _on_signal)
 
+    from backend.observability.memory import return_freed_memory
+
+    return_freed_memory()  # large AE records' buffers go back to the OS after each job
     warm_up()  # compile (or load the cache of) the jitted kernels before taking work
     worker = dramatiq.Worker(broker, worker_threads=threads, worker_timeout=500)
     # No buffering beyond the threads: a prefetched message would wait behind a long job

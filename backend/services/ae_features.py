@@ -21,7 +21,7 @@ from backend.jobs.runner import JobContext
 from backend.models import AERecordRow, Job, Upload
 from backend.services import ae_store
 from backend.services.comparison import get_result, store_result
-from backend.services.downsample import minmax, window
+from backend.services.downsample import minmax, minmax_indices, window
 from sim_core import ae
 
 FEATURES = "ae_features"
@@ -35,15 +35,13 @@ def instrument_band(kind: str) -> tuple[float | None, float | None]:
     return (None, None) if kind.startswith("vallen") else ae.BAND_HZ
 
 
-def record_threshold(row: AERecordRow, x: np.ndarray, given: float | None) -> float:
-    if given is not None:
-        return given
-    if row.threshold_v is not None and row.threshold_v > 0:
-        return float(row.threshold_v)
-    filtered = ae.bandpass(x, fs=row.sample_rate_hz)
-    windows = ae.rms_windowed(filtered, fs=row.sample_rate_hz, window_s=10e-3)
-    floor = float(np.min(windows)) if windows.size else float(ae.rms(filtered))
-    return AUTO_THRESHOLD_FACTOR * floor
+def envelope_step(fs: float, band: tuple[float | None, float | None]) -> int:
+    """Envelope samples every ``step`` samples: the envelope of the band-passed record is
+    band-limited to the pass band's width, so sampling it at 2.5x the upper edge loses no
+    peak worth drawing (its values there are exact), and a 10 MHz record's envelope costs
+    an eighth of the memory; 1 for a 1 MHz record or when there is no upper edge."""
+    high = ae.effective_band(fs, *band)[1] if band != (None, None) else None
+    return 1 if high is None else max(1, int(fs // (2.5 * high)))
 
 
 def envelope_points(n_records: int) -> int:
@@ -75,17 +73,26 @@ def run_features_job(ctx: JobContext) -> None:
     for k, record_id in enumerate(ids):
         with ctx.db.read() as session:
             row = session.get_one(AERecordRow, record_id)
-        x = ae_store.samples(row)
-        threshold = record_threshold(row, x, given)
+        x = ae_store.samples(row, np.float32)  # the work precision: no float64 copy
+        # the auto threshold comes from the same band-passed record as the hits (one pass)
+        own = row.threshold_v if row.threshold_v is not None and row.threshold_v > 0 else None
+        explicit = given if given is not None else own
         f = ae.compute_features(
-            x, row.sample_rate_hz, band_hz=band, threshold=threshold, envelope_step=1
+            x,
+            row.sample_rate_hz,
+            band_hz=band,
+            threshold=explicit,
+            threshold_from_noise=None if explicit is not None else AUTO_THRESHOLD_FACTOR,
+            envelope_step=envelope_step(row.sample_rate_hz, band),
         )
+        del x
         records.append(_record_payload(row, f))
         if f.envelope is not None:
-            t = np.arange(f.envelope.size) * (f.envelope_step / row.sample_rate_hz)
-            t_env, v_env = minmax(t, np.asarray(f.envelope), keep)
+            at = minmax_indices(f.envelope, keep)  # no time array of the whole record
+            t_env = at * (f.envelope_step / row.sample_rate_hz)
             envelopes[f"{k}.t"] = t_env.astype(np.float32)
-            envelopes[f"{k}.v"] = v_env.astype(np.float32)
+            envelopes[f"{k}.v"] = f.envelope[at].astype(np.float32)
+        del f
         ctx.progress((k + 1) / len(ids), f"record {k + 1} of {len(ids)}")
     payload = {"units": _units(), "records": records}
     buf = io.BytesIO()

@@ -7,6 +7,7 @@ from collections.abc import Sequence
 from datetime import UTC, datetime
 
 import numpy as np
+from numpy.typing import DTypeLike
 from sqlalchemy import event, insert, select
 from sqlalchemy.orm import QueryContext, Session
 
@@ -69,10 +70,10 @@ def record_rows(session: Session, upload_id: int) -> Sequence[AERecordRow]:
     ).all()
 
 
-def samples(row: AERecordRow) -> np.ndarray:
-    """The record's samples, V, float64 (only this record is read from its file)."""
+def samples(row: AERecordRow, dtype: DTypeLike = np.float64) -> np.ndarray:
+    """The record's samples, V, as ``dtype`` (only this record is read from its file)."""
     if row.samples_key is None:
-        return np.frombuffer(row.samples, dtype=_F32).astype(np.float64)
+        return np.frombuffer(row.samples, dtype=_F32).astype(dtype)
     store: BlobStore | None = row.__dict__.get("_blobs")
     if store is None:
         raise RuntimeError("an AE record with a samples file was not loaded from a SQLite session")
@@ -80,7 +81,7 @@ def samples(row: AERecordRow) -> np.ndarray:
     x = np.fromfile(store.path(row.samples_key), dtype=_F32, count=row.n, offset=offset)
     if x.size != row.n:
         raise RuntimeError(f"the samples file of AE record {row.id} is short")
-    return x.astype(np.float64)
+    return x.astype(dtype, copy=False)
 
 
 @event.listens_for(AERecordRow, "load")

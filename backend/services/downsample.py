@@ -1,6 +1,7 @@
 """Min/max-preserving downsampling for display.
 
-A long signal is cut into ``max_points // 2`` buckets of equal sample count; each bucket
+A long signal is cut into ``max_points // 2`` buckets of equal sample count (the last one
+takes the few samples left over); each bucket
 contributes its minimum and its maximum, in time order. Every peak and every dip of the
 original survives, so a zoomed-out chart looks like the full signal (what a plain
 decimation would lose), and the output never exceeds ``max_points`` samples.
@@ -31,23 +32,38 @@ def minmax(t: FloatArray, y: FloatArray, max_points: int) -> tuple[FloatArray, F
     t_out, y_out
         The kept samples, in time order; the input itself when it is short enough.
     """
+    if y.size <= max_points:
+        if max_points < 2:
+            raise ValueError(f"max_points must be >= 2, got {max_points}")
+        return t, y
+    keep = minmax_indices(y, max_points)
+    return t[keep], y[keep]
+
+
+def minmax_indices(y: FloatArray, max_points: int) -> npt.NDArray[np.int64]:
+    """The indices :func:`minmax` keeps, increasing (for a uniform grid: no time array)."""
     if max_points < 2:
         raise ValueError(f"max_points must be >= 2, got {max_points}")
     n = y.size
     if n <= max_points:
-        return t, y
+        return np.arange(n, dtype=np.int64)
     buckets = max_points // 2
-    edges = np.linspace(0, n, buckets + 1).astype(np.int64)
-    size = np.diff(edges)
-    # Pad every bucket to the longest with NaN-safe edge values, then arg-min/max at once.
-    width = int(size.max())
-    index = edges[:-1, None] + np.minimum(np.arange(width)[None, :], size[:, None] - 1)
-    block = y[index]
-    i_min = index[np.arange(buckets), np.argmin(block, axis=1)]
-    i_max = index[np.arange(buckets), np.argmax(block, axis=1)]
+    # Equal buckets of w samples as a strided view (no copy: a 50 MB record stays 50 MB);
+    # the last bucket also takes the < buckets samples left over.
+    w = n // buckets
+    main = y[: buckets * w].reshape(buckets, w)
+    starts = np.arange(buckets, dtype=np.int64) * w
+    i_min = starts + np.argmin(main, axis=1)
+    i_max = starts + np.argmax(main, axis=1)
+    if buckets * w < n:
+        tail = y[buckets * w :]
+        j_min, j_max = buckets * w + int(np.argmin(tail)), buckets * w + int(np.argmax(tail))
+        if y[j_min] < y[i_min[-1]]:
+            i_min[-1] = j_min
+        if y[j_max] > y[i_max[-1]]:
+            i_max[-1] = j_max
     keep = np.sort(np.concatenate([i_min, i_max]))
-    keep = keep[np.concatenate([[True], np.diff(keep) > 0])]  # a flat bucket: one sample
-    return t[keep], y[keep]
+    return keep[np.concatenate([[True], np.diff(keep) > 0])]  # a flat bucket: one sample
 
 
 def window(t: FloatArray, t_min: float | None, t_max: float | None) -> slice:

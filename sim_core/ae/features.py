@@ -149,6 +149,7 @@ def compute_features(
     keep_filtered: bool = False,
     work_dtype: DTypeLike = np.float32,
     spike_kurtosis_limit: float | None = None,
+    threshold_from_noise: float | None = None,
 ) -> AEFeatures:
     """Band-pass, envelope, statistics, windowed RMS, band energies and hits of a record.
 
@@ -170,7 +171,7 @@ def compute_features(
     order
         Butterworth order per edge.
     threshold
-        Hit threshold, V; ``None`` finds no hits.
+        Hit threshold, V; ``None`` finds no hits (unless ``threshold_from_noise``).
     hdt_s, hlt_s
         Hit-definition and hit-lockout time, s.
     window_s
@@ -189,6 +190,10 @@ def compute_features(
         Precision of the FFTs and of the returned arrays. float32 by default: AE digitisers
         have 12-16 bits, and float32 rounding (2^-24 relative) lies 48 dB below a 16-bit
         LSB; every sum is accumulated in float64. ``np.float64`` halves the speed.
+    threshold_from_noise
+        With ``threshold=None``: the threshold is this factor times the record's noise
+        floor, the RMS of its quietest ``window_s`` window after the band-pass (the whole
+        record's RMS if it is shorter than a window); reported in ``threshold``.
     spike_kurtosis_limit
         When given, count the 1 ms windows of the band-passed record whose excess kurtosis
         exceeds it (:func:`~sim_core.ae.statistics.em_spike_windows`; 20 is a start) into
@@ -251,6 +256,9 @@ def compute_features(
     if keep_envelope and step == 1:
         env = env_full
     hits = empty_hits()
+    if threshold is None and threshold_from_noise is not None:
+        floor = float(np.min(rms_win)) if rms_win.size else float(np.sqrt(sum_sq / n))
+        threshold = threshold_from_noise * floor if floor > 0 else None
     if threshold is not None:
         if not threshold > 0:
             raise ValueError(f"threshold must be > 0 V, got {threshold}")

@@ -107,11 +107,33 @@ def zero_phase_gain(
 ) -> NDArray[np.float64]:
     """``|H(f)|^2`` of :func:`butter_sos` on the ``rfft`` bins of length ``n_fft``, 1.
 
-    This is the gain of the forward-backward filter, without its phase (zero).
+    This is the gain of the forward-backward filter, without its phase (zero). It is the
+    Butterworth magnitude in closed form: the bilinear transform maps the analogue response
+    exactly, at the pre-warped frequency ``W = 2 fs tan(pi f / fs)``, so with ``W_1``, ``W_2``
+    the pre-warped edges and ``N = order``:
+
+    - band-pass: ``1 / (1 + ((W^2 - W_1 W_2) / (W (W_2 - W_1)))^(2N))``;
+    - high-pass: ``1 / (1 + (W_1 / W)^(2N))``; low-pass: ``1 / (1 + (W / W_2)^(2N))``.
+
+    (``sosfreqz`` of the sections gives the same to 1e-12 and took ~1 s for 6 million
+    bins; ``tests/sim_core/test_ae_filters.py`` holds them equal.)
     """
-    freqs = scipy.fft.rfftfreq(n_fft, d=1.0 / fs)
-    _, h = scipy.signal.sosfreqz(butter_sos(fs, low_hz, high_hz, order), worN=freqs, fs=fs)
-    gain = np.abs(h) ** 2
+    lo, hi = effective_band(fs, low_hz, high_hz)
+    if lo is None and hi is None:
+        raise ValueError("at least one band edge is needed")
+    f = scipy.fft.rfftfreq(n_fft, d=1.0 / fs)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        w = 2 * fs * np.tan(np.pi * f / fs)
+        w1 = None if lo is None else 2 * fs * np.tan(np.pi * lo / fs)
+        w2 = None if hi is None else 2 * fs * np.tan(np.pi * hi / fs)
+        if w1 is not None and w2 is not None:
+            ratio = (w * w - w1 * w2) / (w * (w2 - w1))
+        elif w1 is not None:
+            ratio = w1 / w
+        else:
+            ratio = w / w2
+        gain = 1.0 / (1.0 + np.abs(ratio) ** (2 * order))
+    gain = np.nan_to_num(gain, nan=0.0)  # 0 Hz of a band-/high-pass: the ratio is -inf
     gain.setflags(write=False)
     return gain
 

@@ -61,6 +61,26 @@ def test_zero_phase_gain_is_squared_magnitude() -> None:
     assert g[0] == pytest.approx(0.0, abs=1e-12)
 
 
+@pytest.mark.parametrize(
+    ("fs", "lo", "hi", "n"),
+    [
+        (1e6, 50e3, 500e3, 131072),  # the default band, upper edge clamped to 450 kHz
+        (1e6, 50e3, None, 4096),
+        (1e6, None, 300e3, 5001),
+        (1e7, 50e3, 500e3, 100_001),
+        (2e6, 100e3, 900e3, 65536),
+    ],
+)
+@pytest.mark.parametrize("order", [2, 6])
+def test_closed_form_gain_equals_sosfreqz_of_the_sections(
+    fs: float, lo: float | None, hi: float | None, n: int, order: int
+) -> None:
+    g = ae.zero_phase_gain(n, fs, lo, hi, order)
+    freqs = np.fft.rfftfreq(n, 1 / fs)
+    _, h = scipy.signal.sosfreqz(ae.butter_sos(fs, lo, hi, order), worN=freqs, fs=fs)
+    np.testing.assert_allclose(g, np.abs(h) ** 2, rtol=0, atol=1e-11)
+
+
 def test_envelope_of_am_tone_is_its_modulation() -> None:
     t = np.arange(20000) / FS
     mod = 1.0 + 0.5 * np.sin(2 * np.pi * 1e3 * t)

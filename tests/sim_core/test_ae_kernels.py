@@ -178,3 +178,15 @@ def test_compute_features_counts_em_spike_windows() -> None:
     assert ae.compute_features(x, FS, spike_kurtosis_limit=20.0).em_spike_windows == 0
     x[7500] = 0.3  # one sample: a broadband spike, still extreme after the band-pass
     assert ae.compute_features(x, FS, spike_kurtosis_limit=20.0).em_spike_windows == 1
+
+
+def test_threshold_from_noise_is_the_quietest_window_times_the_factor() -> None:
+    x = record(11, 60_000, 5)
+    f = ae.compute_features(x, FS, window_s=5e-3, threshold_from_noise=5.0, keep_filtered=True)
+    assert f.threshold == pytest.approx(5.0 * float(np.min(f.rms_windows)), rel=1e-12)
+    same = ae.compute_features(x, FS, window_s=5e-3, threshold=f.threshold)
+    np.testing.assert_array_equal(f.hits.start, same.hits.start)
+    assert f.hits.start.size > 0
+    # an explicit threshold wins; a silent record gets none (no floor to scale)
+    assert ae.compute_features(x, FS, threshold=0.05, threshold_from_noise=5.0).threshold == 0.05
+    assert ae.compute_features(np.zeros(4096), FS, threshold_from_noise=5.0).threshold is None
