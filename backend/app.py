@@ -11,6 +11,7 @@ from fastapi.staticfiles import StaticFiles
 
 from backend import __version__, demo, migrations
 from backend.api import errors, security_headers
+from backend.api.admission import UploadSlots
 from backend.api.auth import RequireViewer
 from backend.api.routes import (
     ae,
@@ -83,6 +84,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.db = db
     app.state.viewer = None
+    app.state.upload_slots = UploadSlots(settings)
     broker_depth = None
     if settings.queue_url:  # plant mode: `axiswatch worker` processes run the jobs
         from backend.queue.broker import make_broker, queue_depth

@@ -131,7 +131,8 @@ class Upload(Base):
 
 
 class UploadChunk(Base):
-    """Upload content as ordered BLOB chunks (one data file holds everything)."""
+    """Upload content as ordered BLOB chunks (PostgreSQL, and SQLite uploads stored before
+    revision 0006; newer SQLite uploads are blob files, see :class:`Upload`)."""
 
     __tablename__ = "upload_chunks"
 

@@ -43,6 +43,13 @@ class Settings(BaseSettings):
     # Back-pressure: uploads being received at once, and jobs waiting, before new uploads
     # get 503 + Retry-After (chosen: 16 covers a plant's PCs; 5000 jobs ~ an hour of work).
     max_concurrent_uploads: int = Field(16, ge=1)
+    # Of those, files over large_upload_bytes (chosen: 16 MiB, above a SINUMERIK trace or a
+    # 10 MB capture) share max_large_uploads slots (chosen: 6, a third of the 20-uploader
+    # load test, so small files always find a slot); a request waits its turn up to
+    # upload_slot_wait_s (in arrival order) before its 503 (backend/api/admission.py).
+    max_large_uploads: int = Field(6, ge=1)
+    large_upload_bytes: int = Field(16 * MiB, ge=0)
+    upload_slot_wait_s: float = Field(30.0, ge=0)
     max_queued_jobs: int = Field(5000, ge=1)
     # A client that sends nothing for this long is cut off (408): slow-client protection.
     upload_idle_timeout_s: float = Field(60.0, gt=0)

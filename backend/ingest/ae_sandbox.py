@@ -140,11 +140,16 @@ def _child(
         conn.close()
 
 
-def _context() -> mp.context.BaseContext:
-    # forkserver: children fork from a clean single-threaded server (not from a threaded web
-    # worker), with the readers imported once
+def forkserver_context() -> mp.context.BaseContext:
+    """The context for the server's child processes (readers here, AE features).
+
+    forkserver: children fork from a clean single-threaded server (not from a threaded web
+    worker), with the readers and the AE feature code imported once.
+    """
     ctx = mp.get_context("forkserver")
-    ctx.set_forkserver_preload(["backend.ingest.ae_records", *_READERS.values()])
+    ctx.set_forkserver_preload(
+        ["backend.ingest.ae_records", *_READERS.values(), "backend.services.ae_features_child"]
+    )
     return ctx
 
 
@@ -210,7 +215,7 @@ def _run(
         )
     if size == 0:
         raise IngestError("the file is empty", 422)
-    ctx = _context()
+    ctx = forkserver_context()
     parent, child = ctx.Pipe(duplex=False)
     proc = ctx.Process(  # type: ignore[attr-defined]
         target=_child,

@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import io
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from sqlalchemy import func, select
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, defer
 
 from backend.jobs.runner import JobContext
 from backend.models import AERecordRow, Job, Upload
@@ -56,60 +57,118 @@ def run_features_job(ctx: JobContext) -> None:
 
     Records are loaded one at a time (a capture of thousands of records never sits in
     memory whole); the stored envelopes are float32 and bounded by :func:`envelope_points`.
+    Records in a samples file (beside SQLite) are computed in a child process
+    (:mod:`backend.services.ae_features_child`): a 12.5 M-sample record needs ~200 MB
+    while it is processed, and the server's memory should not keep that high-water mark.
     """
     with ctx.db.read() as session:
         upload = session.get_one(Upload, ctx.upload_id)
         job = session.get_one(Job, ctx.job_id)
         given = job.args.get("threshold_v") if job.args else None
         band = instrument_band(upload.kind)
-        ids = session.scalars(
-            select(AERecordRow.id)
+        rows = session.scalars(
+            select(AERecordRow)
+            .options(defer(AERecordRow.samples))
             .where(AERecordRow.upload_id == ctx.upload_id)
             .order_by(AERecordRow.index)
         ).all()
-    keep = envelope_points(len(ids))
+    keep = envelope_points(len(rows))
+    specs = [RecordSpec.of(row, given, band, keep) for row in rows]
+
+    def progress(done: int) -> None:
+        ctx.progress(done / len(rows), f"record {done} of {len(rows)}")
+
+    if rows and all(row.samples_key for row in rows) and rows[0].__dict__.get("_blobs"):
+        from backend.services.ae_features_child import compute_in_child
+
+        path = ae_store.samples_path(rows[0])
+        results = compute_in_child(path, specs, progress)
+    else:
+        results = []
+        for k, (row, spec) in enumerate(zip(rows, specs, strict=True)):
+            with ctx.db.read() as session:
+                full = session.get_one(AERecordRow, row.id)
+            results.append(record_features(ae_store.samples(full, np.float32), spec))
+            progress(k + 1)
     records: list[dict[str, Any]] = []
     envelopes: dict[str, np.ndarray] = {}
-    for k, record_id in enumerate(ids):
-        with ctx.db.read() as session:
-            row = session.get_one(AERecordRow, record_id)
-        x = ae_store.samples(row, np.float32)  # the work precision: no float64 copy
-        # the auto threshold comes from the same band-passed record as the hits (one pass)
-        own = row.threshold_v if row.threshold_v is not None and row.threshold_v > 0 else None
-        explicit = given if given is not None else own
-        f = ae.compute_features(
-            x,
-            row.sample_rate_hz,
-            band_hz=band,
-            threshold=explicit,
-            threshold_from_noise=None if explicit is not None else AUTO_THRESHOLD_FACTOR,
-            envelope_step=envelope_step(row.sample_rate_hz, band),
-        )
-        del x
-        records.append(_record_payload(row, f))
-        if f.envelope is not None:
-            at = minmax_indices(f.envelope, keep)  # no time array of the whole record
-            t_env = at * (f.envelope_step / row.sample_rate_hz)
-            envelopes[f"{k}.t"] = t_env.astype(np.float32)
-            envelopes[f"{k}.v"] = f.envelope[at].astype(np.float32)
-        del f
-        ctx.progress((k + 1) / len(ids), f"record {k + 1} of {len(ids)}")
+    for k, (row, (features, t_env, v_env)) in enumerate(zip(rows, results, strict=True)):
+        records.append({**_row_payload(row), **features})
+        if t_env is not None and v_env is not None:
+            envelopes[f"{k}.t"] = t_env
+            envelopes[f"{k}.v"] = v_env
     payload = {"units": _units(), "records": records}
     buf = io.BytesIO()
     np.savez_compressed(buf, **envelopes)  # type: ignore[arg-type]
     store_result(ctx.db, ctx.upload_id, FEATURES, payload, buf.getvalue())
 
 
-def _record_payload(row: AERecordRow, f: ae.AEFeatures) -> dict[str, Any]:
-    scalars = {k: _num(v) for k, v in f.scalars().items() if k != "band_hz"}
-    edges = f.band_edges_hz
-    hits = f.hits
+@dataclass(frozen=True)
+class RecordSpec:
+    """What computing one record's features needs besides its samples (picklable)."""
+
+    fs: float
+    band: tuple[float | None, float | None]
+    threshold_v: float | None  # None: AUTO_THRESHOLD_FACTOR x the noise floor
+    envelope_points: int
+    offset: int = 0  # first float32 value in the samples file
+    n: int = 0
+
+    @classmethod
+    def of(
+        cls,
+        row: AERecordRow,
+        given: float | None,
+        band: tuple[float | None, float | None],
+        keep: int,
+    ) -> RecordSpec:
+        own = row.threshold_v if row.threshold_v is not None and row.threshold_v > 0 else None
+        return cls(
+            row.sample_rate_hz,
+            band,
+            given if given is not None else own,
+            keep,
+            int(row.samples_offset or 0),
+            row.n,
+        )
+
+
+Reduced = tuple[dict[str, Any], np.ndarray | None, np.ndarray | None]
+
+
+def record_features(x: np.ndarray, spec: RecordSpec) -> Reduced:
+    """One record's feature payload and its min/max-reduced envelope ``(t s, v V)``."""
+    # the auto threshold comes from the same band-passed record as the hits (one pass)
+    f = ae.compute_features(
+        x,
+        spec.fs,
+        band_hz=spec.band,
+        threshold=spec.threshold_v,
+        threshold_from_noise=None if spec.threshold_v is not None else AUTO_THRESHOLD_FACTOR,
+        envelope_step=envelope_step(spec.fs, spec.band),
+    )
+    if f.envelope is None:
+        return _feature_payload(f), None, None
+    at = minmax_indices(f.envelope, spec.envelope_points)  # no time array of the record
+    t_env = (at * (f.envelope_step / spec.fs)).astype(np.float32)
+    return _feature_payload(f), t_env, f.envelope[at].astype(np.float32)
+
+
+def _row_payload(row: AERecordRow) -> dict[str, Any]:
     return {
         "index": row.index,
         "channel": row.channel,
         "time": row.timestamp.isoformat() if row.timestamp else None,
         "time_s": row.time_s,
         "pretrigger": row.pretrigger,
+    }
+
+
+def _feature_payload(f: ae.AEFeatures) -> dict[str, Any]:
+    scalars = {k: _num(v) for k, v in f.scalars().items() if k != "band_hz"}
+    edges = f.band_edges_hz
+    hits = f.hits
+    return {
         **scalars,
         "band_hz": [_num(b) for b in f.band_hz],
         "rms_windows": [_num(v) for v in f.rms_windows],

@@ -84,6 +84,14 @@ def samples(row: AERecordRow, dtype: DTypeLike = np.float64) -> np.ndarray:
     return x.astype(dtype, copy=False)
 
 
+def samples_path(row: AERecordRow) -> str:
+    """The file a record's samples are in (a record loaded from a SQLite session)."""
+    store: BlobStore | None = row.__dict__.get("_blobs")
+    if store is None or row.samples_key is None:
+        raise RuntimeError(f"AE record {row.id} has no samples file")
+    return str(store.path(row.samples_key))
+
+
 @event.listens_for(AERecordRow, "load")
 def _remember_blob_store(row: AERecordRow, context: QueryContext) -> None:
     # a record knows where its samples file is, also after its session closed

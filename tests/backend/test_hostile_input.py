@@ -120,7 +120,11 @@ def tight_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
     srv = start_server(
         tmp_path_factory.mktemp("tight") / "data",
         demo=False,
-        env={"AXISWATCH_MAX_CONCURRENT_UPLOADS": "1", "AXISWATCH_UPLOAD_IDLE_TIMEOUT_S": "2"},
+        env={
+            "AXISWATCH_MAX_CONCURRENT_UPLOADS": "1",
+            "AXISWATCH_UPLOAD_IDLE_TIMEOUT_S": "2",
+            "AXISWATCH_UPLOAD_SLOT_WAIT_S": "0",  # refuse at once, do not queue
+        },
     )
     yield srv
     srv.stop()

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
-from contextlib import contextmanager
 from datetime import UTC, datetime
 from typing import Annotated, Any
 from urllib.parse import quote
@@ -15,6 +14,7 @@ from pydantic import BaseModel, Field
 from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session, joinedload
 
+from backend.api.admission import UploadSlots
 from backend.api.auth import RequireEngineer, RequireViewer, require_uploader
 from backend.api.deps import DatabaseDep, ReadSessionDep, RowId, RowIdField, SettingsDep
 from backend.api.schemas import (
@@ -75,21 +75,21 @@ async def create_upload(request: Request, db: DatabaseDep, settings: SettingsDep
     key = service.check_idempotency_key(request.headers.get("idempotency-key"))
     if (earlier := service.upload_for_key(db, key)) is not None:
         return _created_response(db, earlier, created=False)
-    with _admitted(request, db, settings):
+    _refuse_when_jobs_pile_up(db, settings)
+    slots: UploadSlots = request.app.state.upload_slots
+    async with slots.admit(_content_length(request)):
         return await _receive(request, db, settings, key)
 
 
-@contextmanager
-def _admitted(request: Request, db: Database, settings: Settings) -> Iterator[None]:
-    """Back-pressure: refuse (503 + Retry-After) rather than queue without bound."""
-    state = request.app.state
-    in_flight = getattr(state, "uploads_in_flight", 0)
-    if in_flight >= settings.max_concurrent_uploads:
-        raise HTTPException(
-            503,
-            f"busy: {in_flight} uploads are being received; retry soon",
-            headers={"Retry-After": "5"},
-        )
+def _content_length(request: Request) -> int | None:
+    try:
+        return int(request.headers["content-length"])
+    except (KeyError, ValueError):
+        return None
+
+
+def _refuse_when_jobs_pile_up(db: Database, settings: Settings) -> None:
+    """Back-pressure on processing: 503 + Retry-After when too many jobs wait."""
     with db.read() as session:
         queued = session.scalar(select(func.count()).where(Job.status == "queued")) or 0
     if queued >= settings.max_queued_jobs:
@@ -98,11 +98,6 @@ def _admitted(request: Request, db: Database, settings: Settings) -> Iterator[No
             f"busy: {queued} jobs are waiting to be processed; retry later",
             headers={"Retry-After": "30"},
         )
-    state.uploads_in_flight = in_flight + 1
-    try:
-        yield
-    finally:
-        state.uploads_in_flight -= 1
 
 
 async def _receive(

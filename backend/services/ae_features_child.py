@@ -1,0 +1,83 @@
+"""The AE features of a capture's samples file, computed in a child process.
+
+The server keeps no high-water mark of a big record: the child (forked from the AE
+sandbox's forkserver, which has ``sim_core.ae`` imported) reads one record at a time from
+the samples file, sends each record's small result back (feature payload and a reduced
+envelope), and exits, returning all it allocated to the OS.
+"""
+
+from __future__ import annotations
+
+import multiprocessing.connection
+import pickle
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from backend.ingest.ae_sandbox import forkserver_context
+from backend.services.ae_features import RecordSpec, Reduced, record_features
+
+
+class FeaturesProcessError(RuntimeError):
+    """The child ended without finishing (killed, out of memory, a bug)."""
+
+
+def compute_in_child(
+    path: str, specs: Sequence[RecordSpec], progress: Callable[[int], None] | None = None
+) -> list[Reduced]:
+    """:func:`~backend.services.ae_features.record_features` of each record of ``path``
+    (``spec.n`` float32 values from ``spec.offset``), in a child process, in order.
+
+    ``progress(done)`` is called after each record. Raises :class:`FeaturesProcessError`
+    if the child dies, or the child's own exception (``ValueError`` for bad samples).
+    """
+    ctx = forkserver_context()
+    parent, child = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_child, args=(child, path, list(specs)), daemon=True)  # type: ignore[attr-defined]
+    proc.start()
+    child.close()
+    results: list[Reduced] = []
+    try:
+        while len(results) < len(specs):
+            try:
+                kind, value = pickle.loads(parent.recv_bytes())
+            except (EOFError, OSError) as e:
+                proc.join(5.0)
+                raise FeaturesProcessError(
+                    f"the AE features process ended after {len(results)} of {len(specs)} "
+                    f"records (exit code {proc.exitcode})"
+                ) from e
+            if kind == "error":
+                raise value
+            results.append(value)
+            if progress is not None:
+                progress(len(results))
+    finally:
+        if proc.is_alive() and len(results) < len(specs):
+            proc.kill()
+        proc.join(10.0)
+        parent.close()
+    return results
+
+
+def _child(conn: multiprocessing.connection.Connection, path: str, specs: list[RecordSpec]) -> None:
+    try:
+        for spec in specs:
+            x = np.fromfile(path, dtype="<f4", count=spec.n, offset=4 * spec.offset)
+            if x.size != spec.n:
+                raise ValueError(f"the samples file {path} is short")
+            conn.send_bytes(pickle.dumps(("record", record_features(x, spec))))
+    except Exception as e:  # the parent re-raises it
+        conn.send_bytes(pickle.dumps(("error", e)))
+    finally:
+        conn.close()
+
+
+def _warm_up() -> None:
+    """Load the compiled kernels once where this module is imported: in the forkserver its
+    children inherit them (each would otherwise load them again, ~0.3 s per job)."""
+    x = np.random.default_rng(0).standard_normal(8192).astype("<f4")
+    record_features(x, RecordSpec(1e6, (50e3, 450e3), None, 256, 0, x.size))
+
+
+_warm_up()
