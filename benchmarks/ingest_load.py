@@ -63,6 +63,8 @@ class PoolFile:
 @dataclass
 class Stats:
     uploads: list[tuple[float, int]] = field(default_factory=list)  # (seconds, bytes)
+    # 10 MB uploads: (seconds until the last body byte left, seconds from then to the answer)
+    phases_10mb: list[tuple[float, float]] = field(default_factory=list)
     acked: list[tuple[int, str, int]] = field(default_factory=list)  # (id, sha256, bytes)
     reads_ms: list[float] = field(default_factory=list)
     errors: list[str] = field(default_factory=list)
@@ -93,7 +95,11 @@ def write_pool(folder: Path, sizes_mb: list[float]) -> list[PoolFile]:
 
 
 def body(
-    pool_file: PoolFile, unique: bytes, fields: dict[str, str], digest: hashlib._Hash
+    pool_file: PoolFile,
+    unique: bytes,
+    fields: dict[str, str],
+    digest: hashlib._Hash,
+    sent: list[float] | None = None,
 ) -> tuple[Iterator[bytes], int, str]:
     """A streamed multipart body of ``pool_file`` with ``unique`` patched in after the
     header; hashes the file bytes into ``digest`` as they go out."""
@@ -119,6 +125,8 @@ def body(
                 digest.update(chunk)
                 yield chunk
         yield tail
+        if sent is not None:
+            sent.append(time.monotonic())
 
     length = len(head) + pool_file.size + len(tail)
     return chunks(), length, f"multipart/form-data; boundary={boundary}"
@@ -139,7 +147,8 @@ def uploader(
             t0 = time.monotonic()
             while True:
                 digest = hashlib.sha256()
-                content, length, ctype = body(pool_file, unique, fields, digest)
+                sent: list[float] = []
+                content, length, ctype = body(pool_file, unique, fields, digest, sent)
                 headers = {
                     "Content-Type": ctype,
                     "Content-Length": str(length),
@@ -157,10 +166,13 @@ def uploader(
                         stats.busy += 1
                     time.sleep(float(r.headers.get("retry-after", "1")))
                     continue
-                elapsed = time.monotonic() - t0
+                answered = time.monotonic()
+                elapsed = answered - t0
                 if r.status_code in (200, 201) and r.json().get("sha256") == digest.hexdigest():
                     with stats.lock:
                         stats.uploads.append((elapsed, pool_file.size))
+                        if abs(pool_file.size / MiB - 10) < 0.5 and sent:
+                            stats.phases_10mb.append((sent[0] - t0, answered - sent[0]))
                         stats.acked.append(
                             (int(r.json()["id"]), digest.hexdigest(), pool_file.size)
                         )
@@ -308,6 +320,12 @@ def main() -> int:
         print("ERROR", e)
     for line, count in server_errors[:10]:
         print(f"SERVER_ERROR x{count}: {line}")
+    if stats.phases_10mb:
+        send, answer = zip(*stats.phases_10mb, strict=True)
+        print(
+            f"PHASES_10MB send p50={p(list(send), 50):.2f} p99={p(list(send), 99):.2f} s, "
+            f"after the body p50={p(list(answer), 50):.2f} p99={p(list(answer), 99):.2f} s"
+        )
     print(
         f"DETAIL uploads={len(times)} MB_per_s={mbytes / wall:.1f} "
         f"p50_upload_s={p(times, 50):.2f} p99_10MB_upload_s={p(ten, 99):.2f} (n={len(ten)}) "

@@ -1,17 +1,22 @@
 """Stream a multipart upload to a spool file, hashing as it goes.
 
-The request body is never held in memory: the ``file`` part goes straight to
-``<data_dir>/spool/<random>.part`` in fixed-size writes while its SHA-256 is computed;
-the small form fields are collected (each capped). A body over the route's limit is
-refused with 413 as soon as ``Content-Length`` says so, or as soon as the counted bytes
-pass it for a chunked body.
+The request body is never held in memory: the ``file`` part goes to
+``<data_dir>/spool/<random>.part`` in 1 MiB writes while its SHA-256 is computed; the
+small form fields are collected (each capped). A body over the route's limit is refused
+with 413 as soon as ``Content-Length`` says so, or as soon as the counted bytes pass it
+for a chunked body.
+
+The writing and hashing run in a worker thread, a MiB at a time (both release the GIL):
+on the event loop they took ~70 % of its time under 20 concurrent uploaders, and every
+other request waited behind them. The spool file is not fsync'd here: it is not
+acknowledged data (the blob store fsyncs it before the commit that names it, and on
+PostgreSQL its bytes go into the database).
 """
 
 from __future__ import annotations
 
 import asyncio
 import hashlib
-import os
 import secrets
 import shutil
 from collections.abc import AsyncIterator
@@ -70,6 +75,9 @@ def sweep(spool_dir: Path) -> int:
     return removed
 
 
+FLUSH_BYTES = 1 << 20  # chosen: one thread hand-off per MiB (~0.1 ms) against ~5 ms of work
+
+
 class _PartCollector:
     """Callbacks for python-multipart's streaming parser."""
 
@@ -88,6 +96,7 @@ class _PartCollector:
         self._hash = hashlib.sha256()
         self._size = 0
         self._head = bytearray()
+        self._pending = bytearray()  # file bytes not yet written and hashed
 
     def callbacks(self) -> dict[str, object]:
         return {
@@ -141,15 +150,14 @@ class _PartCollector:
             raise SpoolError(422, f"too many form fields (at most {MAX_FIELDS})")
 
     def on_part_data(self, data: bytes, start: int, end: int) -> None:
-        chunk = data[start:end]
         if self._out is not None:
-            self._out.write(chunk)
-            self._hash.update(chunk)
+            chunk = memoryview(data)[start:end]
+            self._pending += chunk
             self._size += len(chunk)
             if len(self._head) < HEAD_BYTES:
                 self._head += chunk[: HEAD_BYTES - len(self._head)]
         else:
-            self._value += chunk
+            self._value += data[start:end]
             if len(self._value) > MAX_FIELD_BYTES:
                 raise SpoolError(
                     422,
@@ -157,10 +165,20 @@ class _PartCollector:
                     field=self._name,
                 )
 
+    @property
+    def pending_bytes(self) -> int:
+        return len(self._pending)
+
+    def flush(self) -> None:
+        """Write and hash the pending file bytes (in a worker thread: no event loop state)."""
+        if self._out is not None and self._pending:
+            self._out.write(self._pending)
+            self._hash.update(self._pending)
+            self._pending.clear()
+
     def on_part_end(self) -> None:
         if self._out is not None and self._path is not None:
-            self._out.flush()
-            os.fsync(self._out.fileno())
+            self.flush()
             self._out.close()
             self._out = None
             self.result.file = SpooledFile(
@@ -224,6 +242,8 @@ async def spool_multipart(
             if received > max_bytes:
                 raise SpoolError(413, f"request body exceeds the limit of {max_bytes} bytes")
             parser.write(chunk)
+            if collector.pending_bytes >= FLUSH_BYTES:
+                await asyncio.to_thread(collector.flush)
         parser.finalize()
     except SpoolError:
         collector.close()
