@@ -132,6 +132,9 @@ def warm_up() -> None:
 
     sim_core.warm_up()
     sim_core.ae.warm_up()
+    from backend.ingest.ae_sandbox import start_forkserver
+
+    start_forkserver()  # its start (imports, kernels) would otherwise delay the first upload
 
 
 def _redacted(url: str) -> str:

@@ -74,6 +74,9 @@ class AERecord:
     timestamp: dt.datetime | None = None
     time_s: float | None = None
     threshold_v: float | None = None
+    # The samples are, unchanged, the float32 little-endian values at this byte offset of
+    # the file read (a float32 .npy): stored by reference to the file, not copied.
+    source_byte_offset: int | None = None
 
     def __post_init__(self) -> None:
         if self.samples.ndim != 1 or self.samples.size == 0:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import datetime as dt
 import multiprocessing as mp
 import multiprocessing.connection
+import multiprocessing.forkserver
 import pathlib
 import pickle
 import resource
@@ -56,7 +57,8 @@ class SandboxLimits:
 @dataclass(frozen=True)
 class SpooledRecord:
     """An :class:`~backend.ingest.ae_records.AERecord` whose samples wait in a file:
-    ``n`` float32 values from sample ``offset`` of :attr:`SpooledCapture.samples_path`."""
+    ``n`` float32 values from value ``offset`` of :attr:`SpooledCapture.samples_path`, or
+    of the file read itself when ``in_source`` (its samples were stored as they are)."""
 
     offset: int
     n: int
@@ -67,6 +69,7 @@ class SpooledRecord:
     timestamp: dt.datetime | None
     time_s: float | None
     threshold_v: float | None
+    in_source: bool = False
 
 
 @dataclass(frozen=True)
@@ -78,10 +81,19 @@ class SpooledCapture:
     metadata: dict[str, Any]
     instrument_hits: list[dict[str, Any]] | None
     samples_path: pathlib.Path
+    source_path: pathlib.Path | None = None
 
     def samples(self, record: SpooledRecord) -> np.ndarray:
         """One record's samples, V, float32 (read from the file, nothing else loaded)."""
-        return np.fromfile(self.samples_path, dtype="<f4", count=record.n, offset=4 * record.offset)
+        path = self.source_path if record.in_source else self.samples_path
+        if path is None:
+            raise ValueError("the record's samples are in the source file, which is not known")
+        return np.fromfile(path, dtype="<f4", count=record.n, offset=4 * record.offset)
+
+    @property
+    def copied(self) -> bool:
+        """Whether any record's samples were written to :attr:`samples_path`."""
+        return any(not r.in_source for r in self.records)
 
 
 def _spool_samples(capture: AECapture, out: str) -> tuple[Any, ...]:
@@ -90,21 +102,22 @@ def _spool_samples(capture: AECapture, out: str) -> tuple[Any, ...]:
     offset = 0
     with open(out, "wb") as f:
         for r in capture.records:
+            meta = (
+                float(r.sample_rate_hz),
+                int(r.pretrigger),
+                str(r.channel),
+                int(r.index),
+                r.timestamp,
+                r.time_s,
+                r.threshold_v,
+            )
+            at = r.source_byte_offset
+            if at is not None and at % 4 == 0:  # float32 in the file as it is: no copy
+                described.append(SpooledRecord(at // 4, int(r.samples.size), *meta, True))
+                continue
             a = np.ascontiguousarray(r.samples, dtype="<f4")
             a.tofile(f)
-            described.append(
-                SpooledRecord(
-                    offset,
-                    int(a.size),
-                    float(r.sample_rate_hz),
-                    int(r.pretrigger),
-                    str(r.channel),
-                    int(r.index),
-                    r.timestamp,
-                    r.time_s,
-                    r.threshold_v,
-                )
-            )
+            described.append(SpooledRecord(offset, int(a.size), *meta))
             offset += int(a.size)
     return (capture.kind, tuple(described), capture.metadata, capture.instrument_hits)
 
@@ -153,6 +166,12 @@ def forkserver_context() -> mp.context.BaseContext:
     return ctx
 
 
+def start_forkserver() -> None:
+    """Start the forkserver now (it imports the readers and the AE feature code, ~2 s)."""
+    forkserver_context()
+    multiprocessing.forkserver.ensure_running()
+
+
 def read_ae_sandboxed(
     path: pathlib.Path,
     *,
@@ -195,7 +214,7 @@ def read_ae_spooled(
     kind_, records, metadata, hits = _run(
         path, kind, sample_rate_hz, limits or SandboxLimits(), str(samples_path)
     )
-    return SpooledCapture(kind_, records, metadata, hits, samples_path)
+    return SpooledCapture(kind_, records, metadata, hits, samples_path, path)
 
 
 def _run(

@@ -49,6 +49,23 @@ def _read_wav(path: pathlib.Path) -> AECapture:
     return AECapture(kind="wav", records=records, metadata=meta)
 
 
+def _float32_data_offset(path: pathlib.Path) -> int | None:
+    """Where a 1-D little-endian float32 C-order ``.npy``'s samples start (a multiple of 4:
+    the format pads its header to 64 bytes), else ``None``."""
+    with path.open("rb") as f:
+        version = np.lib.format.read_magic(f)
+        if version == (1, 0):
+            shape, fortran, dtype = np.lib.format.read_array_header_1_0(f)
+        elif version == (2, 0):
+            shape, fortran, dtype = np.lib.format.read_array_header_2_0(f)
+        else:
+            return None
+        offset = f.tell()
+    if dtype != np.dtype("<f4") or fortran or len(shape) != 1 or offset % 4:
+        return None
+    return offset
+
+
 def _read_npy(path: pathlib.Path, sample_rate_hz: float | None) -> AECapture:
     try:
         data = np.load(path, allow_pickle=False, mmap_mode=None)
@@ -59,6 +76,7 @@ def _read_npy(path: pathlib.Path, sample_rate_hz: float | None) -> AECapture:
     if sample_rate_hz is None:
         raise IngestError(".npy files carry no sample rate: give sample_rate_hz with the upload")
     columns = [data] if data.ndim == 1 else [data[:, k] for k in range(data.shape[1])]
+    in_place = _float32_data_offset(path) if data.ndim == 1 else None
     records: list[AERecord] = []
     for k, col in enumerate(columns):
         what = f".npy column {k + 1}"
@@ -68,6 +86,7 @@ def _read_npy(path: pathlib.Path, sample_rate_hz: float | None) -> AECapture:
                 samples=finite_samples(col, what),
                 sample_rate_hz=float(sample_rate_hz),
                 channel=f"{k + 1}",
+                source_byte_offset=in_place,
             )
         )
     meta = {"dtype": str(data.dtype), "shape": list(data.shape)}

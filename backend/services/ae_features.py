@@ -81,8 +81,7 @@ def run_features_job(ctx: JobContext) -> None:
     if rows and all(row.samples_key for row in rows) and rows[0].__dict__.get("_blobs"):
         from backend.services.ae_features_child import compute_in_child
 
-        path = ae_store.samples_path(rows[0])
-        results = compute_in_child(path, specs, progress)
+        results = compute_in_child(specs, progress)
     else:
         results = []
         for k, (row, spec) in enumerate(zip(rows, specs, strict=True)):
@@ -113,6 +112,7 @@ class RecordSpec:
     envelope_points: int
     offset: int = 0  # first float32 value in the samples file
     n: int = 0
+    path: str = ""  # the samples file ("": the samples are a BLOB of the row)
 
     @classmethod
     def of(
@@ -130,6 +130,7 @@ class RecordSpec:
             keep,
             int(row.samples_offset or 0),
             row.n,
+            ae_store.samples_path(row) if row.samples_key else "",
         )
 
 

@@ -23,17 +23,17 @@ class FeaturesProcessError(RuntimeError):
 
 
 def compute_in_child(
-    path: str, specs: Sequence[RecordSpec], progress: Callable[[int], None] | None = None
+    specs: Sequence[RecordSpec], progress: Callable[[int], None] | None = None
 ) -> list[Reduced]:
-    """:func:`~backend.services.ae_features.record_features` of each record of ``path``
-    (``spec.n`` float32 values from ``spec.offset``), in a child process, in order.
+    """:func:`~backend.services.ae_features.record_features` of each record (``spec.n``
+    float32 values from ``spec.offset`` of ``spec.path``), in a child process, in order.
 
     ``progress(done)`` is called after each record. Raises :class:`FeaturesProcessError`
     if the child dies, or the child's own exception (``ValueError`` for bad samples).
     """
     ctx = forkserver_context()
     parent, child = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_child, args=(child, path, list(specs)), daemon=True)  # type: ignore[attr-defined]
+    proc = ctx.Process(target=_child, args=(child, list(specs)), daemon=True)  # type: ignore[attr-defined]
     proc.start()
     child.close()
     results: list[Reduced] = []
@@ -60,12 +60,12 @@ def compute_in_child(
     return results
 
 
-def _child(conn: multiprocessing.connection.Connection, path: str, specs: list[RecordSpec]) -> None:
+def _child(conn: multiprocessing.connection.Connection, specs: list[RecordSpec]) -> None:
     try:
         for spec in specs:
-            x = np.fromfile(path, dtype="<f4", count=spec.n, offset=4 * spec.offset)
+            x = np.fromfile(spec.path, dtype="<f4", count=spec.n, offset=4 * spec.offset)
             if x.size != spec.n:
-                raise ValueError(f"the samples file {path} is short")
+                raise ValueError(f"the samples file {spec.path} is short")
             conn.send_bytes(pickle.dumps(("record", record_features(x, spec))))
     except Exception as e:  # the parent re-raises it
         conn.send_bytes(pickle.dumps(("error", e)))

@@ -20,15 +20,22 @@ CAPTURE = "ae_capture"
 
 
 def store_capture(
-    session: Session, upload_id: int, capture: SpooledCapture, samples_key: str | None = None
+    session: Session,
+    upload_id: int,
+    capture: SpooledCapture,
+    samples_key: str | None = None,
+    content_key: str | None = None,
 ) -> None:
     """Insert an upload's records and the file's metadata (and instrument hit table).
 
-    With ``samples_key`` (the sandbox's samples file, already moved into the blob store)
-    the rows point into that file; else each record's samples are copied in as a BLOB,
-    one record at a time from the sandbox's samples file (memory holds one record).
+    With blob keys (the sandbox's samples file ``samples_key`` and the upload's own file
+    ``content_key``, already in the blob store) the rows point into those files: a record
+    whose samples are the upload's own float32 bytes into ``content_key``, the others into
+    ``samples_key``. Without, each record's samples are copied in as a BLOB, one record at
+    a time (memory holds one record).
     """
     for i, rec in enumerate(capture.records):
+        key = content_key if rec.in_source else samples_key
         session.execute(
             insert(AERecordRow).values(
                 upload_id=upload_id,
@@ -40,9 +47,9 @@ def store_capture(
                 time_s=rec.time_s,
                 threshold_v=rec.threshold_v,
                 n=rec.n,
-                samples=b"" if samples_key else capture.samples(rec).tobytes(),
-                samples_key=samples_key,
-                samples_offset=rec.offset if samples_key else None,
+                samples=b"" if key else capture.samples(rec).tobytes(),
+                samples_key=key,
+                samples_offset=rec.offset if key else None,
             )
         )
     session.add(

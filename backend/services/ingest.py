@@ -42,14 +42,16 @@ class Ingested:
     """The parse result of one upload: its resolved kind, a summary, what to persist in the
     upload's transaction, and which jobs to queue.
 
-    ``persist(session, upload_id, samples_key)`` writes the parsed rows; ``samples_file`` is
-    the AE sandbox's samples file, which the caller may move into the blob store first and
-    name by ``samples_key`` (else ``None``: the samples are copied into the database).
+    ``persist(session, upload_id, samples_key, content_key)`` writes the parsed rows;
+    ``samples_file`` is the AE sandbox's samples file (``None`` when every record's samples
+    are the file's own bytes), which the caller may move into the blob store first and name
+    by ``samples_key``, the upload's own file being ``content_key`` (both ``None``: the
+    samples are copied into the database).
     """
 
     kind: str
     summary: dict[str, Any]
-    persist: Callable[[Session, int, str | None], object]
+    persist: Callable[[Session, int, str | None, str | None], object]
     jobs: tuple[str, ...] = field(default=())
     job_args: dict[str, dict[str, Any]] = field(default_factory=dict)
     samples_file: Path | None = None
@@ -98,7 +100,7 @@ def _trace(kind: str, trace: Trace) -> Ingested:
     return Ingested(
         kind,
         summary,
-        lambda session, upload_id, _samples_key: store_signals(session, upload_id, trace),
+        lambda session, upload_id, _samples, _content: store_signals(session, upload_id, trace),
         jobs=("compare",),
     )
 
@@ -115,11 +117,11 @@ def _ae(capture: SpooledCapture) -> Ingested:
     return Ingested(
         capture.kind,
         summary,
-        lambda session, upload_id, samples_key: store_capture(
-            session, upload_id, capture, samples_key
+        lambda session, upload_id, samples_key, content_key: store_capture(
+            session, upload_id, capture, samples_key, content_key
         ),
         jobs=("ae_features",) if capture.records else (),
-        samples_file=capture.samples_path if capture.records else None,
+        samples_file=capture.samples_path if capture.copied else None,
     )
 
 

@@ -174,7 +174,7 @@ def store(
             session.flush()
             if content_key is None:
                 _write_chunks(session, upload.id, spooled.path, chunk_bytes)
-            ingested.persist(session, upload.id, samples_key)
+            ingested.persist(session, upload.id, samples_key, content_key)
             _remember_key(session, idempotency_key, upload.id)
             session.add_all(
                 Job(upload_id=upload.id, kind=k, args=ingested.job_args.get(k, {}))

@@ -315,6 +315,17 @@ def test_uploads_stored_as_chunks_before_the_blob_store_verify_too(
         "INSERT INTO upload_chunks (upload_id, seq, data) VALUES (?, ?, ?)",
         [(upload_id, i, data[o : o + 4096]) for i, o in enumerate(range(0, len(data), 4096))],
     )
+    # before 0006 the samples were BLOBs too (a float32 .npy's records point into its file)
+    for record_id, key, first, n in con.execute(
+        "SELECT id, samples_key, samples_offset, n FROM ae_records WHERE upload_id = ?",
+        (upload_id,),
+    ).fetchall():
+        blob = (bk / "blobs" / key).read_bytes()[4 * first : 4 * (first + n)]
+        con.execute(
+            "UPDATE ae_records SET samples = ?, samples_key = NULL, samples_offset = NULL "
+            "WHERE id = ?",
+            (blob, record_id),
+        )
     con.commit()
     con.close()
     path.unlink()

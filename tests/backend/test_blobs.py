@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import sqlite3
+import time
 from pathlib import Path
 
 import pytest
@@ -61,15 +62,16 @@ def test_uploads_are_files_and_a_restart_sweeps_unnamed_ones(tmp_path: Path) -> 
     try:
         path = content_path(con, upload_id)
         chunks = con.execute("SELECT count(*) FROM upload_chunks WHERE upload_id = ?", (upload_id,))
-        samples_key, n = con.execute(
-            "SELECT samples_key, n FROM ae_records WHERE upload_id = ?", (upload_id,)
+        samples_key, offset, n = con.execute(
+            "SELECT samples_key, samples_offset, n FROM ae_records WHERE upload_id = ?",
+            (upload_id,),
         ).fetchone()
         assert chunks.fetchone()[0] == 0  # not in the database
     finally:
         con.close()
     assert path is not None and path.read_bytes() == content
     samples = server.db_path.parent / "blobs" / samples_key
-    assert samples.stat().st_size == 4 * n
+    assert samples.stat().st_size >= 4 * (offset + n)
     # a crash between rename and commit leaves a file no row names: swept at the next start
     store = BlobStore(server.db_path.parent / "blobs")
     stray = tmp_path / "stray.part"
@@ -82,3 +84,61 @@ def test_uploads_are_files_and_a_restart_sweeps_unnamed_ones(tmp_path: Path) -> 
         server.stop()
     assert not store.path(stray_key).exists()
     assert path.exists() and samples.exists()
+
+
+def test_float32_npy_samples_are_the_content_file_itself(tmp_path: Path) -> None:
+    import io
+
+    import numpy as np
+
+    x32 = np.random.default_rng(5).normal(0, 0.01, 40_000).astype("<f4")
+    files = {}
+    for name, arr in (("f32", x32), ("f64", x32.astype("<f8"))):
+        buf = io.BytesIO()
+        np.save(buf, arr)
+        files[name] = buf.getvalue()
+    server = start_server(tmp_path / "data", demo=True)
+    ids = {}
+    try:
+        client = server.client("engineer")
+        for name, content in files.items():
+            r = client.post(
+                "/api/v1/uploads",
+                data={"machine": "GEISS", "axis": "Y1", "sample_rate_hz": "1000000"},
+                files={"file": (f"{name}.npy", content)},
+            )
+            assert r.status_code == 201, r.text
+            ids[name] = r.json()["id"]
+        # the features of both are the same numbers (same float32 samples)
+        rms = {}
+        for name, upload_id in ids.items():
+            for _ in range(120):
+                r = client.get(f"/api/v1/uploads/{upload_id}/features")
+                if r.status_code == 200:
+                    break
+                time.sleep(0.5)
+            assert r.status_code == 200, r.text
+            rms[name] = r.json()["records"][0]["rms"]
+        assert rms["f32"] == rms["f64"]
+    finally:
+        server.stop()
+    con = sqlite3.connect(f"file:{server.db_path}?mode=ro", uri=True)
+    try:
+        for name, upload_id in ids.items():
+            (content_key,) = con.execute(
+                "SELECT content_key FROM uploads WHERE id = ?", (upload_id,)
+            ).fetchone()
+            key, offset, n = con.execute(
+                "SELECT samples_key, samples_offset, n FROM ae_records WHERE upload_id = ?",
+                (upload_id,),
+            ).fetchone()
+            if name == "f32":  # no copy: the record points into the upload's own file
+                assert key == content_key
+                assert 4 * offset == len(files["f32"]) - x32.nbytes  # just after the header
+            else:
+                assert key != content_key and key.startswith("samples/")
+            data = (server.db_path.parent / "blobs" / key).read_bytes()
+            got = np.frombuffer(data[4 * offset : 4 * (offset + n)], dtype="<f4")
+            np.testing.assert_array_equal(got, x32)
+    finally:
+        con.close()

@@ -79,7 +79,7 @@ def make_legacy(con: sqlite3.Connection, data_dir: Path, upload_id: int) -> None
         files.add(samples_key)
     con.commit()
     (blobs / key).unlink()
-    for samples_key in files:
+    for samples_key in files - {key}:  # a float32 .npy's records point into its own file
         (blobs / samples_key).unlink()
 
 
@@ -246,7 +246,8 @@ def test_a_missing_content_file_stops_the_move(embedded: Path, target: str, tmp_
     path.unlink()
     result = migrate(tmp_path / "data", target)
     assert result.returncode == 1
-    assert f"the content file of upload {upload_id} cannot be read" in result.stderr
+    # (a float32 .npy's samples are its content file: the records may be read first)
+    assert f"upload {upload_id}" in result.stderr and "cannot be read" in result.stderr
     engine = create_engine(target)
     with engine.connect() as conn:  # nothing committed: the move can be run again
         assert conn.execute(text("SELECT count(*) FROM uploads")).scalar_one() == 0
