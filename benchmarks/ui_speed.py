@@ -10,8 +10,8 @@ run). Measured after every upload's jobs are done, so the axis view draws the co
   cache and Chromium's V8 code cache for the long-cached Plotly bundle).
 
 Prints ``RESULT overview_ms=<ms> axis_view_ms=<ms> zoom_refetch_ms=<ms>`` from the WARM
-medians (axis view: the slower of the 1-hour trace, whose comparison the model refuses
-beyond 120 s, and the demo trace with its comparison; zoom: Plotly relayout to the
+medians (axis view: the slower of the 1-hour trace, replayed in windows from its
+standstills, and the demo trace, each with its comparison; zoom: Plotly relayout to the
 re-fetched, redrawn chart of the 1-hour trace), targets 1500 / 2000 / 300 ms, and
 ``COLD ...`` with the first-visit medians. Per page it
 prints what the time went on (API responses, Plotly download and execution). Baselines in
@@ -48,14 +48,15 @@ T_SERVO = 0.002
 
 
 def long_trace(hours: float) -> bytes:
-    """Y1 moving back and forth for ``hours``: setpoint and actual at the servo rate."""
+    """Y1 moving back and forth for ``hours``, 2 s at rest between 8 s strokes (as between
+    cuts; the replay starts its windows at these standstills): setpoint and actual at the
+    servo rate."""
     t = np.arange(0.0, hours * 3600.0, T_SERVO)
-    x_ref = 0.6 + 0.4 * np.sin(2 * np.pi * t / 20.0)  # one stroke each 20 s
-    x_act = (
-        x_ref
-        - 0.004 * np.cos(2 * np.pi * t / 20.0)
-        + np.random.default_rng(0).normal(0, 1e-6, t.size)
-    )
+    phase = np.mod(t, 10.0)
+    stroke = 0.5 - 0.5 * np.cos(np.pi * np.clip(phase / 8.0, 0.0, 1.0))  # 0 -> 1 in 8 s
+    forward = np.mod(np.floor(t / 10.0), 2) == 0
+    x_ref = 0.2 + 0.8 * np.where(forward, stroke, 1.0 - stroke)
+    x_act = np.interp(t - 0.03, t, x_ref) + np.random.default_rng(0).normal(0, 1e-6, t.size)
     name = "/Nck/!SD/nckServoData{} [u1, 2]"
     out = io.BytesIO()
     write_sinumerik(
@@ -152,24 +153,14 @@ def main() -> None:
             proc.wait(30)
 
 
-# The model replays at most 120 s (sim_core.residuals): the 1-hour trace's comparison fails
-# with this message, and its axis view shows it in place of the comparison chart.
-REPLAY_LIMIT = "longer than the 120 s a replay accepts"
-
-
 def wait_for_jobs(client: httpx.Client, timeout_s: float = 900.0) -> None:
-    """Block until no job is queued or running; fail on a failed upload (but for the
-    replay limit of the long trace)."""
+    """Block until no job is queued or running; fail on a failed upload."""
     t0 = time.perf_counter()
     while time.perf_counter() - t0 < timeout_s:
         jobs = client.get("/api/v1/jobs", params={"limit": 200}).json()
         if not any(j["status"] in ("queued", "processing") for j in jobs):
             uploads = client.get("/api/v1/uploads").json()
-            failed = [
-                u
-                for u in uploads
-                if u["status"] == "failed" and REPLAY_LIMIT not in (u["error"] or "")
-            ]
+            failed = [u for u in uploads if u["status"] == "failed"]
             if failed:
                 raise SystemExit(f"uploads failed: {failed}")
             print(f"all jobs done after {time.perf_counter() - t0:.1f} s", flush=True)
@@ -293,7 +284,7 @@ def run(url: str, args: argparse.Namespace, tmp: Path) -> None:
     axis_charts = ("trace-chart", "comparison-chart", "history-chart")
     pages: dict[str, tuple[str, tuple[str, ...], str]] = {
         "overview": ("/", ("uploads-chart",), "^$"),
-        "axis": (f"/axis/GEISS/Y1?upload={trace['id']}", axis_charts[::2], REPLAY_LIMIT),
+        "axis": (f"/axis/GEISS/Y1?upload={trace['id']}", axis_charts, "^$"),
         "axis_demo": ("/axis/GEISS/Y1?upload=1", axis_charts, "^$"),
         "ae": (
             f"/ae?upload={capture['id']}",
@@ -336,8 +327,7 @@ def run(url: str, args: argparse.Namespace, tmp: Path) -> None:
     med = statistics.median
     for k, b in how.items():
         print(f"{k:14s} {describe(b)}")
-    # The 1-hour trace has no comparison chart (replay limit): the axis view's figure is
-    # the slower of it and the demo trace's full view with the comparison.
+    # The axis view's figure is the slower of the 1-hour trace and the demo trace.
     axis_warm = max(med(warm["axis"]), med(warm["axis_demo"]))
     for label, ms in (("COLD", cold), ("WARM", warm)):
         print(

@@ -23,7 +23,7 @@ from backend.jobs.runner import JobContext
 from backend.models import Axis, Result, Upload
 from backend.services import life, models, signals
 from backend.services.downsample import minmax
-from sim_core import machines, residuals
+from sim_core import long_traces, machines, residuals
 from sim_core.mechanics import LinearTrainParams
 from sim_core.results import SimulationResult
 
@@ -108,8 +108,11 @@ def run(
     data: TraceInput, model: machines.Axis, axis_name: str, parameter_set_id: int | None
 ) -> Run:
     """Drive ``model`` with the trace's setpoint and compare it with the measurement."""
-    x_start = float(data.measured.get("x_L", data.x_ref)[0])
-    result = residuals.replay(model, data.t, data.x_ref, x_start=x_start)
+    x_meas = data.measured.get("x_L", data.x_ref)
+    if data.t[-1] - data.t[0] > long_traces.MAX_WINDOW_S:  # windows from standstills
+        result = long_traces.replay_long(model, data.t, data.x_ref, x_start=x_meas)
+    else:
+        result = residuals.replay(model, data.t, data.x_ref, x_start=float(x_meas[0]))
     comparison = residuals.compare(data.t, data.measured, result)
     payload = {
         "axis": axis_name,

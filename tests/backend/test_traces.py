@@ -154,3 +154,59 @@ def test_csv_trace_with_units_is_parsed(client: httpx.Client) -> None:
         f"/api/v1/uploads/{upload['id']}/trace", params={"signals": "x_set", "max_points": 10_000}
     ).json()
     assert body["signals"][0]["v"][-1] == pytest.approx(0.05, abs=1e-9)
+
+
+def _long_trace(duration_s: float, rests: bool) -> bytes:
+    """Y1 strokes for ``duration_s`` at 2 ms: with 2 s at rest between 8 s strokes, or a
+    sine that never stops."""
+    import io
+
+    from backend.ingest.sinumerik_writer import sinumerik_signal, write_sinumerik
+
+    t = np.arange(0.0, duration_s, 2e-3)
+    if rests:
+        stroke = 0.5 - 0.5 * np.cos(np.pi * np.clip(np.mod(t, 10.0) / 8.0, 0.0, 1.0))
+        forward = np.mod(np.floor(t / 10.0), 2) == 0
+        x_ref = 0.2 + 0.6 * np.where(forward, stroke, 1.0 - stroke)
+    else:
+        x_ref = 0.6 + 0.3 * np.sin(2 * np.pi * t / 20.0)
+    x_act = np.interp(t - 0.02, t, x_ref)
+    name = "/Nck/!SD/nckServoData{} [u1, 2]"
+    out = io.BytesIO()
+    write_sinumerik(
+        out,
+        [
+            sinumerik_signal(name.format("CmdPos2ndEnc64"), x_ref, 2e-3),
+            sinumerik_signal(name.format("ActPos2ndEnc64"), x_act, 2e-3),
+        ],
+    )
+    return out.getvalue()
+
+
+def _settled(client: httpx.Client, upload_id: int) -> dict:
+    import time
+
+    for _ in range(240):
+        upload = client.get(f"/api/v1/uploads/{upload_id}").json()
+        if upload["status"] in ("done", "failed"):
+            return upload
+        time.sleep(0.5)
+    raise AssertionError(f"upload {upload_id} still {upload['status']}")
+
+
+def test_a_trace_longer_than_one_replay_is_compared_window_by_window(server: Server) -> None:
+    with server.client() as c:
+        r = post_trace(c, _long_trace(250.0, rests=True), "long.xml")
+        assert r.status_code == 201, r.text
+        upload = _settled(c, r.json()["id"])
+        assert upload["status"] == "done", upload
+        comparison = c.get(f"/api/v1/uploads/{upload['id']}/comparison").json()
+        assert comparison["metrics"]["duration_s"] == pytest.approx(250.0, abs=0.01)
+        model = comparison["signals"]["x_L"]["model"]
+        assert model["t"][-1] > 245.0  # to the end of the trace (min/max-reduced series)
+        assert max(abs(v) for v in comparison["signals"]["x_L"]["residual"]["v"]) < 5e-3
+        # and refused, with the reason, when the axis never stands still long enough
+        r = post_trace(c, _long_trace(200.0, rests=False), "sine.xml")
+        assert r.status_code == 201, r.text
+        upload = _settled(c, r.json()["id"])
+        assert upload["status"] == "failed" and "no setpoint standstill" in upload["error"]
