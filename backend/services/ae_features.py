@@ -1,4 +1,4 @@
-"""The ``ae_features`` job and the AE views (waveform, spectrum) of stored records.
+"""The ``ae_features`` job and the AE spectrum of stored records (the waveform view: ae_waveform).
 
 Hit threshold, in order: the form field ``threshold_v`` of the upload (kept in the
 job's args), the record's own (Vallen acquisition threshold), else
@@ -22,7 +22,7 @@ from backend.jobs.runner import JobContext
 from backend.models import AERecordRow, Job, Upload
 from backend.services import ae_store
 from backend.services.comparison import get_result, store_result
-from backend.services.downsample import minmax, minmax_indices, window
+from backend.services.downsample import minmax, minmax_indices
 from sim_core import ae
 
 FEATURES = "ae_features"
@@ -227,35 +227,6 @@ def get_record(session: Session, upload_id: int, index: int) -> AERecordRow:
     if n == 0:
         raise LookupError(f"upload {upload_id} holds no AE records")
     raise LookupError(f"record {index} out of range: upload {upload_id} has records 0..{n - 1}")
-
-
-def waveform(
-    row: AERecordRow,
-    max_points: int,
-    kind: str,
-    t_min: float | None = None,
-    t_max: float | None = None,
-) -> dict[str, Any]:
-    """Raw, band-passed and envelope of one record within ``[t_min, t_max]`` (s from the
-    trigger), each min/max-reduced. The filter runs on the whole record (zero phase, no
-    edge effects inside a zoomed window)."""
-    x = ae_store.samples(row)
-    fs = row.sample_rate_hz
-    t = (np.arange(x.size) - row.pretrigger) / fs
-    low, high = instrument_band(kind)
-    filtered = x - x.mean() if low is None and high is None else ae.bandpass(x, fs=fs)
-    env = ae.envelope(filtered)
-    out: dict[str, Any] = {
-        "record": row.index,
-        "fs_hz": fs,
-        "n": int(x.size),
-        "band_hz": list(ae.effective_band(fs, low, high)),
-    }
-    part = window(t, t_min, t_max)
-    for name, y in (("raw", x), ("filtered", filtered), ("envelope", env)):
-        t_d, y_d = minmax(t[part], y[part], max_points)
-        out[name] = {"t": t_d.tolist(), "v": y_d.tolist()}
-    return out
 
 
 def spectrum(row: AERecordRow, max_points: int) -> dict[str, Any]:
