@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import httpx
 import numpy as np
 import pytest
 
 from tests.backend.test_uploads import db_counts
-from tests.conftest import DATA, Server
+from tests.conftest import DATA, Server, start_server
 
 SAMPLE = DATA / "sinumerik-trace" / "synthetic_Y1_trapezoid.xml"
 
@@ -194,7 +195,17 @@ def _settled(client: httpx.Client, upload_id: int) -> dict:
     raise AssertionError(f"upload {upload_id} still {upload['status']}")
 
 
-def test_a_trace_longer_than_one_replay_is_compared_window_by_window(server: Server) -> None:
+def test_a_trace_longer_than_one_replay_is_compared_window_by_window(tmp_path: Path) -> None:
+    # its own server: the refused trace below must not become the shared server's newest
+    # Y1 trace, whose comparison the browser tests' axis view asks for
+    server = start_server(tmp_path / "data")
+    try:
+        _compare_long_traces(server)
+    finally:
+        server.stop()
+
+
+def _compare_long_traces(server: Server) -> None:
     with server.client() as c:
         r = post_trace(c, _long_trace(250.0, rests=True), "long.xml")
         assert r.status_code == 201, r.text
