@@ -39,7 +39,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, TextIO
 
-from backend.storage.blobs import BlobStore
+from backend.storage.blobs import BlobStore, fsync_dir, fsync_file
 
 DB_NAME = "axiswatch.db"
 MANIFEST = "manifest.json"
@@ -142,10 +142,10 @@ def backup(db_path: Path, dest: Path, *, out: TextIO | None = None) -> dict[str,
         keys = _named_blobs(check)
     finally:
         check.close()
-    _fsync(tmp)
+    fsync_file(tmp)
     digest = _sha256_file(tmp)
     tmp.rename(dest / DB_NAME)
-    _fsync_dir(dest)
+    fsync_dir(dest)
     listing = _copy_blobs(
         BlobStore(db_path.parent / BLOBS), BlobStore(dest / BLOBS), keys, out, "backup"
     )
@@ -168,7 +168,7 @@ def backup(db_path: Path, dest: Path, *, out: TextIO | None = None) -> dict[str,
         "seconds": round(time.monotonic() - started, 3),
     }
     _write_atomic(dest / MANIFEST, json.dumps(manifest, indent=2) + "\n")
-    _fsync_dir(dest)
+    fsync_dir(dest)
     return manifest
 
 
@@ -218,11 +218,11 @@ def restore(
             )
         tmp = db_path.with_name(db_path.name + ".restore-tmp")
         shutil.copyfile(snapshot, tmp)
-        _fsync(tmp)
+        fsync_file(tmp)
         for stale in (Path(f"{db_path}-wal"), Path(f"{db_path}-shm"), Path(f"{db_path}-journal")):
             stale.unlink(missing_ok=True)
         os.replace(tmp, db_path)
-        _fsync_dir(data_dir)
+        fsync_dir(data_dir)
         shutil.rmtree(data_dir / "spool", ignore_errors=True)  # leftovers of the replaced data
         if removed := store.sweep(expected):  # the replaced database's files
             _say(out, f"restore: removed {removed} blob file(s) of the replaced data")
@@ -375,9 +375,9 @@ def _copy_blobs(
             done=n == len(keys),
         )
     for d in sorted(dirs):
-        _fsync_dir(d)
+        fsync_dir(d)
     for d in {p.parent for p in dirs} | ({dest.root} if dirs else set()):
-        _fsync_dir(d)
+        fsync_dir(d)
     return hashes
 
 
@@ -456,19 +456,6 @@ def _write_atomic(path: Path, text: str) -> None:
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
-
-
-def _fsync(path: Path) -> None:
-    with path.open("rb") as f:
-        os.fsync(f.fileno())
-
-
-def _fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
 
 
 def _say(out: TextIO | None, text: str, end: str = "\n") -> None:

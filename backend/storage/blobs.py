@@ -65,16 +65,16 @@ class BlobStore:
         """
         dest = self.path(key)
         dest.parent.mkdir(parents=True, exist_ok=True)
-        _fsync_file(src)
+        fsync_file(src)
         try:
             os.replace(src, dest)
         except OSError:  # another file system: copy, then the same guarantees
             tmp = dest.with_name(dest.name + f".tmp{os.getpid()}")
             shutil.copyfile(src, tmp)
-            _fsync_file(tmp)
+            fsync_file(tmp)
             os.replace(tmp, dest)
             src.unlink(missing_ok=True)
-        _fsync_dir(dest.parent)
+        fsync_dir(dest.parent)
         return key
 
     def read(self, key: str) -> Iterator[bytes]:
@@ -108,6 +108,11 @@ class BlobStore:
             if key not in keep:
                 self.path(key).unlink(missing_ok=True)
                 removed += 1
+        # half-copied files of put's cross-file-system fallback (or of a restore)
+        for kind in ("content", "samples"):
+            for path in (self.root / kind).glob("*/*.tmp*"):
+                path.unlink(missing_ok=True)
+                removed += 1
         return removed
 
 
@@ -124,7 +129,8 @@ def blob_store(url: str | URL) -> BlobStore | None:
     return _store_for(url if isinstance(url, str) else url.render_as_string(hide_password=False))
 
 
-def _fsync_file(path: Path) -> None:
+def fsync_file(path: Path) -> None:
+    """Flush a file's data to disk."""
     fd = os.open(path, os.O_RDONLY)
     try:
         os.fsync(fd)
@@ -132,7 +138,8 @@ def _fsync_file(path: Path) -> None:
         os.close(fd)
 
 
-def _fsync_dir(path: Path) -> None:
+def fsync_dir(path: Path) -> None:
+    """Flush a directory's entries (a rename into it) to disk."""
     fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
     try:
         os.fsync(fd)

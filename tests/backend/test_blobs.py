@@ -142,3 +142,12 @@ def test_float32_npy_samples_are_the_content_file_itself(tmp_path: Path) -> None
             np.testing.assert_array_equal(got, x32)
     finally:
         con.close()
+
+
+def test_sweep_also_removes_half_copied_temporary_files(tmp_path: Path) -> None:
+    store = BlobStore(tmp_path / "blobs")
+    key = store.content_key("ab" * 32)
+    half = store.path(key).with_name(store.path(key).name + ".tmp123")
+    half.parent.mkdir(parents=True)
+    half.write_bytes(b"partial")
+    assert store.sweep([]) == 1 and not half.exists()
