@@ -15,7 +15,6 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import json
-import os
 import sqlite3
 import threading
 import time
@@ -23,6 +22,8 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Literal
+
+from backend.storage.fsync import fsync_dir
 
 State = Literal["pending", "stored", "rejected", "gone"]
 
@@ -91,7 +92,7 @@ class Queue:
         self._db.execute("PRAGMA journal_mode=WAL")
         self._db.execute("PRAGMA synchronous=FULL")
         self._db.executescript(_SCHEMA)
-        _fsync_dir(state_dir)
+        fsync_dir(state_dir)
 
     def close(self) -> None:
         self._db.close()
@@ -229,11 +230,3 @@ def _entry(row: tuple[object, ...]) -> Entry:
         message=str(msg),
         upload_id=None if up is None else int(up),  # type: ignore[call-overload]
     )
-
-
-def _fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)

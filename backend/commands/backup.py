@@ -39,7 +39,8 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, TextIO
 
-from backend.storage.blobs import BlobStore, fsync_dir, fsync_file
+from backend.storage.blobs import BlobStore
+from backend.storage.fsync import fsync_dir, fsync_file
 
 DB_NAME = "axiswatch.db"
 MANIFEST = "manifest.json"

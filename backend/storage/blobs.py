@@ -31,6 +31,8 @@ from pathlib import Path
 
 from sqlalchemy.engine import URL, make_url
 
+from backend.storage.fsync import fsync_dir, fsync_file
+
 _KEY = re.compile(r"(content/[0-9a-f]{2}/[0-9a-f]{64}|samples/[0-9a-f]{2}/[0-9a-f]{32}\.f32)")
 READ_CHUNK = 1 << 20
 
@@ -127,21 +129,3 @@ def _store_for(url: str) -> BlobStore | None:
 def blob_store(url: str | URL) -> BlobStore | None:
     """The store beside a SQLite database file (``<its dir>/blobs``); ``None`` otherwise."""
     return _store_for(url if isinstance(url, str) else url.render_as_string(hide_password=False))
-
-
-def fsync_file(path: Path) -> None:
-    """Flush a file's data to disk."""
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def fsync_dir(path: Path) -> None:
-    """Flush a directory's entries (a rename into it) to disk."""
-    fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
