@@ -78,7 +78,7 @@ def run_features_job(ctx: JobContext) -> None:
     def progress(done: int) -> None:
         ctx.progress(done / len(rows), f"record {done} of {len(rows)}")
 
-    if rows and all(row.samples_key for row in rows) and rows[0].__dict__.get("_blobs"):
+    if rows and all(ae_store.has_samples_file(row) for row in rows):
         from backend.services.ae_features_child import compute_in_child
 
         results = compute_in_child(specs, progress)
@@ -130,7 +130,7 @@ class RecordSpec:
             keep,
             int(row.samples_offset or 0),
             row.n,
-            ae_store.samples_path(row) if row.samples_key else "",
+            ae_store.samples_path(row) if ae_store.has_samples_file(row) else "",
         )
 
 

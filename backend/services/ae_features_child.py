@@ -16,6 +16,7 @@ import numpy as np
 
 from backend.ingest.ae_sandbox import forkserver_context
 from backend.services.ae_features import RecordSpec, Reduced, record_features
+from sim_core import ae
 
 
 class FeaturesProcessError(RuntimeError):
@@ -77,7 +78,7 @@ def _warm_up() -> None:
     """Load the compiled kernels once where this module is imported: in the forkserver its
     children inherit them (each would otherwise load them again, ~0.3 s per job)."""
     x = np.random.default_rng(0).standard_normal(8192).astype("<f4")
-    record_features(x, RecordSpec(1e6, (50e3, 450e3), None, 256, 0, x.size))
+    record_features(x, RecordSpec(1e6, ae.BAND_HZ, None, 256, 0, x.size))
 
 
 _warm_up()

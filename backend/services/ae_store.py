@@ -81,11 +81,8 @@ def samples(row: AERecordRow, dtype: DTypeLike = np.float64) -> np.ndarray:
     """The record's samples, V, as ``dtype`` (only this record is read from its file)."""
     if row.samples_key is None:
         return np.frombuffer(row.samples, dtype=_F32).astype(dtype)
-    store: BlobStore | None = row.__dict__.get("_blobs")
-    if store is None:
-        raise RuntimeError("an AE record with a samples file was not loaded from a SQLite session")
-    offset = 4 * int(row.samples_offset or 0)
-    x = np.fromfile(store.path(row.samples_key), dtype=_F32, count=row.n, offset=offset)
+    path = samples_path(row)
+    x = np.fromfile(path, dtype=_F32, count=row.n, offset=4 * int(row.samples_offset or 0))
     if x.size != row.n:
         raise RuntimeError(f"the samples file of AE record {row.id} is short")
     return x.astype(dtype, copy=False)
@@ -97,6 +94,11 @@ def samples_path(row: AERecordRow) -> str:
     if store is None or row.samples_key is None:
         raise RuntimeError(f"AE record {row.id} has no samples file")
     return str(store.path(row.samples_key))
+
+
+def has_samples_file(row: AERecordRow) -> bool:
+    """Whether the record's samples are in a blob file (else a BLOB of the row)."""
+    return row.samples_key is not None and row.__dict__.get("_blobs") is not None
 
 
 @event.listens_for(AERecordRow, "load")

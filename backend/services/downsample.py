@@ -32,12 +32,8 @@ def minmax(t: FloatArray, y: FloatArray, max_points: int) -> tuple[FloatArray, F
     t_out, y_out
         The kept samples, in time order; the input itself when it is short enough.
     """
-    if y.size <= max_points:
-        if max_points < 2:
-            raise ValueError(f"max_points must be >= 2, got {max_points}")
-        return t, y
     keep = minmax_indices(y, max_points)
-    return t[keep], y[keep]
+    return (t, y) if keep.size == y.size else (t[keep], y[keep])
 
 
 def minmax_indices(y: FloatArray, max_points: int) -> npt.NDArray[np.int64]:

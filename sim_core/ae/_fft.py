@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import os
 import threading
+import time
 from collections import OrderedDict
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
@@ -209,8 +210,6 @@ def measure(
     """
     if BACKEND != "fftw":
         return 0.0
-    import time
-
     t0 = time.perf_counter()
     with _wisdom_lock:
         for n in lengths:
