@@ -21,7 +21,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import IO, Any, TextIO
+from typing import IO, Any, TextIO, cast
 
 from sqlalchemy import Connection, Table, func, insert, select, text
 
@@ -125,6 +125,32 @@ def _require_empty(d: Connection) -> None:
             )
 
 
+class _Inserts:
+    """Rows for one target table, inserted a batch at a time (``BATCH_ROWS`` rows or
+    ``BATCH_BYTES`` of BLOBs, whichever comes first): memory holds one batch."""
+
+    def __init__(self, d: Connection, table: Table) -> None:
+        self.d, self.table = d, table
+        self.done = 0
+        self._batch: list[Row] = []
+        self._bytes = 0
+
+    def add(self, row: Row, blob_bytes: int = 0) -> bool:
+        """Queue ``row``; ``True`` when that filled a batch and it was inserted."""
+        self._batch.append(row)
+        self._bytes += blob_bytes
+        if len(self._batch) < BATCH_ROWS and self._bytes < BATCH_BYTES:
+            return False
+        self.flush()
+        return True
+
+    def flush(self) -> None:
+        if self._batch:
+            self.d.execute(insert(self.table), self._batch)
+            self.done += len(self._batch)
+            self._batch, self._bytes = [], 0
+
+
 def _copy_table(
     s: Connection,
     d: Connection,
@@ -135,28 +161,19 @@ def _copy_table(
     total = int(s.scalar(select(func.count()).select_from(table)) or 0)
     order = list(table.primary_key.columns)
     started = time.monotonic()
-    done, batch_bytes = 0, 0
-    batch: list[Row] = []
+    inserts = _Inserts(d, table)
+    blob = {UploadChunk.__tablename__: "data", AERecordRow.__tablename__: "samples"}.get(table.name)
     rows = s.execution_options(yield_per=BATCH_ROWS).execute(select(table).order_by(*order))
     for row in rows:
         values = dict(row._mapping)
         if transform is not None:
             values = transform(values)
-        batch.append(values)
-        if table.name == UploadChunk.__tablename__:
-            batch_bytes += len(values["data"])
-        elif table.name == AERecordRow.__tablename__:
-            batch_bytes += len(values["samples"])
-        if len(batch) >= BATCH_ROWS or batch_bytes >= BATCH_BYTES:
-            d.execute(insert(table), batch)
-            done += len(batch)
-            batch, batch_bytes = [], 0
-            _say(out, f"\r  {table.name}: {done}/{total} rows", end="")
-    if batch:
-        d.execute(insert(table), batch)
-        done += len(batch)
-    _say(out, f"\r  {table.name}: {done}/{total} rows ({time.monotonic() - started:.1f} s)")
-    return done
+        if inserts.add(values, len(values[blob]) if blob else 0):
+            _say(out, f"\r  {table.name}: {inserts.done}/{total} rows", end="")
+    inserts.flush()
+    elapsed = time.monotonic() - started
+    _say(out, f"\r  {table.name}: {inserts.done}/{total} rows ({elapsed:.1f} s)")
+    return inserts.done
 
 
 def _no_content_key(row: Row) -> Row:
@@ -178,26 +195,18 @@ def _chunk_content_files(
     if blobs is None:
         raise MigrationError("the source names content files but is not a SQLite file")
     started = time.monotonic()
-    done, batch_bytes = 0, 0
-    batch: list[Row] = []
+    inserts = _Inserts(d, cast(Table, UploadChunk.__table__))
     for i, (upload_id, key) in enumerate(uploads, 1):
         for seq, data in enumerate(_read_chunks(blobs, str(key), chunk_bytes, upload_id)):
-            batch.append({"upload_id": upload_id, "seq": seq, "data": data})
-            batch_bytes += len(data)
-            if len(batch) >= BATCH_ROWS or batch_bytes >= BATCH_BYTES:
-                d.execute(insert(UploadChunk), batch)
-                done += len(batch)
-                batch, batch_bytes = [], 0
+            inserts.add({"upload_id": upload_id, "seq": seq, "data": data}, len(data))
         _say(out, f"\r  upload content files: {i}/{len(uploads)} uploads", end="")
-    if batch:
-        d.execute(insert(UploadChunk), batch)
-        done += len(batch)
+    inserts.flush()
     _say(
         out,
-        f"\r  upload content files: {len(uploads)}/{len(uploads)} uploads, {done} chunks "
-        f"({time.monotonic() - started:.1f} s)",
+        f"\r  upload content files: {len(uploads)}/{len(uploads)} uploads, {inserts.done} "
+        f"chunks ({time.monotonic() - started:.1f} s)",
     )
-    return done
+    return inserts.done
 
 
 def _read_chunks(blobs: BlobStore, key: str, chunk_bytes: int, upload_id: int) -> Iterator[bytes]:
