@@ -72,7 +72,7 @@ def replay_long(
     t: np.ndarray,
     x_ref: np.ndarray,
     *,
-    x_start: np.ndarray | float | None = None,
+    x_meas: np.ndarray | None = None,
     solver: SolverConfig | None = None,
 ) -> SimulationResult:
     """:func:`~sim_core.residuals.replay` of a trace of any length, window by window.
@@ -81,10 +81,9 @@ def replay_long(
     ----------
     axis, t, x_ref, solver
         As for :func:`~sim_core.residuals.replay` (``t`` s, ``x_ref`` m | rad).
-    x_start
-        The measured load position at every ``t`` (each window starts at rest there), or
-        one value for the first window (later ones start on the setpoint); default the
-        setpoint.
+    x_meas
+        The measured load position at every ``t`` (m | rad): each window starts at rest
+        there; default the setpoint.
 
     Returns
     -------
@@ -94,13 +93,9 @@ def replay_long(
     t, x_ref = trace_arrays(t, x_ref)
     starts = split_at_rest(t, x_ref)
     ends = [*starts[1:], t.size]
-    measured = None if x_start is None or np.ndim(x_start) == 0 else np.asarray(x_start)
     parts = []
-    for k, (a, b) in enumerate(zip(starts, ends, strict=True)):
-        if measured is not None:
-            x0: float | None = float(measured[a])
-        else:
-            x0 = None if x_start is None or k else float(x_start)
+    for a, b in zip(starts, ends, strict=True):
+        x0 = None if x_meas is None else float(x_meas[a])
         stop = b + 1 if b < t.size else b  # one sample of overlap: the next window's start
         res = replay(axis, t[a:stop], x_ref[a:stop], x_start=x0, solver=solver)
         parts.append(res.data[: b - a])

@@ -110,7 +110,7 @@ def run(
     """Drive ``model`` with the trace's setpoint and compare it with the measurement."""
     x_meas = data.measured.get("x_L", data.x_ref)
     if data.t[-1] - data.t[0] > long_traces.MAX_WINDOW_S:  # windows from standstills
-        result = long_traces.replay_long(model, data.t, data.x_ref, x_start=x_meas)
+        result = long_traces.replay_long(model, data.t, data.x_ref, x_meas=x_meas)
     else:
         result = residuals.replay(model, data.t, data.x_ref, x_start=float(x_meas[0]))
     comparison = residuals.compare(data.t, data.measured, result)
