@@ -116,7 +116,8 @@ class AECapture:
     instrument_hits: list[dict[str, Any]] | None = None
 
 
-def _is_text(head: bytes) -> bool:
+def is_text(head: bytes) -> bool:
+    """True when ``head`` reads as text (no NUL; UTF-8, or cp1252 before a cut character)."""
     if not head or b"\x00" in head:
         return False
     try:
@@ -132,13 +133,25 @@ def _is_text(head: bytes) -> bool:
 
 
 def _looks_like_numeric_table(head: bytes) -> bool:
+    return table_rows(head) >= 2
+
+
+def table_rows(head: bytes) -> int:
+    """Complete lines of ``head`` that read as rows of a numeric table.
+
+    A row's fields (split at ``;`` ``,`` tab) are all numbers, or at least two are numbers
+    and no more are words (a text column, e.g. ``198,0,...,Layer 1 Up``). The last line is
+    left out: the head may cut it.
+    """
     text = head.decode("utf-8", errors="replace").splitlines()[:-1] or [head.decode("latin-1")]
-    numeric = 0
+    rows = 0
     for line in text:
         fields = [f.strip() for f in line.replace(";", "\t").replace(",", "\t").split("\t")]
-        if line.strip() and all(_is_number_token(f) for f in fields if f):
-            numeric += 1
-    return numeric >= 2
+        cells = [f for f in fields if f]
+        numbers = sum(_is_number_token(f) for f in cells)
+        if cells and (numbers == len(cells) or (numbers >= 2 and numbers >= len(cells) - numbers)):
+            rows += 1
+    return rows
 
 
 def _is_number_token(s: str) -> bool:
@@ -180,9 +193,9 @@ def sniff_ae_kind(head: bytes, filename: str | None = None) -> str | None:
         return "wav"
     if head.startswith(b"\x93NUMPY"):
         return "npy"
-    if _is_text(head) and _looks_like_numeric_table(head):
+    if is_text(head) and _looks_like_numeric_table(head):
         return "tiepie_csv"
-    if name.endswith((".csv", ".txt")) and _is_text(head):
+    if name.endswith((".csv", ".txt")) and is_text(head):
         return "tiepie_csv"  # text without a readable table: the reader says what is wrong
     return None
 

@@ -1,104 +1,82 @@
 """Generic CSV trace import, for controllers other than SINUMERIK.
 
-A CSV trace is a time column plus named signal columns. The caller gives a unit for
-each column with the upload (``{"time": "ms", "x": "mm", "iq": "A"}``); units may also
-come from the header (``x [mm]``, ``x (mm)``, or a units row under the names), and
-columns named by a SINUMERIK NC variable (as Operate's own CSV export writes them,
-``/Nck/!SD/nckServoDataActCurr32 [u1; 2]``) get kind and unit from the variable table.
+A CSV trace is a table of named signal columns, with a time column or a fixed sample
+period. The first lines (metadata, header, units row) are read here; the data block goes
+to pandas' C reader. What each column is (kind, axis, unit) is decided by
+:mod:`backend.ingest.csv_columns`: the caller's ``columns`` / ``units`` / ``kinds``, units in
+the header (``x [mm]``, ``x (mm)``, a units row under the names), SINUMERIK NC variable
+names as Operate's own CSV export writes them (``/Nck/!SD/nckServoDataActCurr32 [u1; 2]``),
+``<axis>_ActualPosition``-style names, and the usual unit of a kind (reported as assumed).
 
 Tolerated: a UTF-8 BOM or Latin-1 text, ``,`` ``;`` tab or ``|`` as delimiter, decimal
 comma, free-form ``key;value`` lines above the header, empty cells (the last value
-holds: value-on-change exports), blank lines, an empty trailing column. Everything else
-raises :class:`IngestError` naming line, column and value.
+holds: value-on-change exports), blank lines, an empty trailing column, and text columns.
+
+Text columns: a column is text when its first non-empty data cell is not a number
+(``Machining_Process``: ``Prep``, ``Layer 1 Up``); it is dropped and listed in
+``metadata["ignored_columns"]``. A column whose first value is a number is numeric, and a
+later word in it is an error naming line, column and value. A column the caller names
+(``columns``, ``units``, ``kinds``, ``time_column``) is always numeric.
+
+Everything else raises :class:`IngestError` naming line, column and value.
 """
 
 from __future__ import annotations
 
 import csv
+import io
+import itertools
 import math
 import os
 import re
-from collections.abc import Mapping, Sequence
-from typing import BinaryIO
+from collections.abc import Collection, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, BinaryIO
 
 import numpy as np
+import pandas as pd
 
+from backend.ingest.csv_columns import (
+    TIME_NAMES,
+    UNITS,
+    ColumnPlan,
+    ColumnSpec,
+    find_time,
+    header_names,
+    looks_nc,
+    parse_columns,
+    parse_kinds,
+    plan_columns,
+    resolve_spec,
+    si_unit,
+    strip_brackets,
+)
 from backend.ingest.errors import IngestError
-from backend.ingest.sinumerik import VARIABLES, base_variable, split_name, variable_info
-from backend.ingest.trace import SignalKind, Trace, TraceSignal
+from backend.ingest.sinumerik import split_name
+from backend.ingest.trace import SignalKind, Trace, TraceSignal, file_axes
+
+__all__ = [
+    "FORMAT",
+    "TIME_NAMES",
+    "UNITS",
+    "ColumnSpec",
+    "file_axes",
+    "parse_columns",
+    "parse_csv_trace",
+]
 
 FORMAT = "csv"
-
-_DEG = math.pi / 180.0
-UNITS: dict[str, tuple[str, float]] = {
-    # time
-    "s": ("s", 1.0),
-    "ms": ("s", 1e-3),
-    "us": ("s", 1e-6),
-    "µs": ("s", 1e-6),
-    "min": ("s", 60.0),
-    # length
-    "m": ("m", 1.0),
-    "mm": ("m", 1e-3),
-    "um": ("m", 1e-6),
-    "µm": ("m", 1e-6),
-    "nm": ("m", 1e-9),
-    "in": ("m", 0.0254),
-    # angle
-    "rad": ("rad", 1.0),
-    "deg": ("rad", _DEG),
-    "°": ("rad", _DEG),
-    "rev": ("rad", 2.0 * math.pi),
-    # velocity, linear
-    "m/s": ("m/s", 1.0),
-    "mm/s": ("m/s", 1e-3),
-    "m/min": ("m/s", 1.0 / 60.0),
-    "mm/min": ("m/s", 1e-3 / 60.0),
-    # speed, angular
-    "rad/s": ("rad/s", 1.0),
-    "deg/s": ("rad/s", _DEG),
-    "deg/min": ("rad/s", _DEG / 60.0),
-    "rpm": ("rad/s", 2.0 * math.pi / 60.0),
-    "1/min": ("rad/s", 2.0 * math.pi / 60.0),
-    "rev/min": ("rad/s", 2.0 * math.pi / 60.0),
-    # acceleration
-    "m/s^2": ("m/s^2", 1.0),
-    "m/s2": ("m/s^2", 1.0),
-    "mm/s^2": ("m/s^2", 1e-3),
-    "mm/s2": ("m/s^2", 1e-3),
-    # electrical
-    "A": ("A", 1.0),
-    "mA": ("A", 1e-3),
-    "V": ("V", 1.0),
-    "mV": ("V", 1e-3),
-    "W": ("W", 1.0),
-    "kW": ("W", 1e3),
-    # force and torque
-    "N": ("N", 1.0),
-    "kN": ("N", 1e3),
-    "Nm": ("N*m", 1.0),
-    "N*m": ("N*m", 1.0),
-    "N·m": ("N*m", 1.0),
-    "N.m": ("N*m", 1.0),
-    # other
-    "%": ("%", 1.0),
-    "": ("", 1.0),
-    "-": ("", 1.0),
-    "1": ("", 1.0),
-}
-"""Unit string (case-sensitive: ``mm`` vs ``Mm`` matter) -> (SI unit, SI per unit)."""
 
 HEADER_LINES = 1000
 """The header (and any metadata above it) must start within this many non-blank lines."""
 
-TIME_NAMES = ("time", "t", "zeit", "timestamp", "time_s", "sec", "seconds", "relative time")
-"""Header names (case-insensitive, unit stripped) taken as the time column by default."""
-
 _DELIMITERS = ("\t", ";", "|", ",")  # priority order: a comma may be a decimal comma
-_HEADER_UNIT = re.compile(r"^(?P<name>.*?)\s*[\[(](?P<unit>[^\[\]()]*)[\])]\s*$")
 _COMMA_NUMBER = re.compile(r"^[+-]?\d+,\d+(?:[eE][+-]?\d+)?$")
 _DOT_NUMBER = re.compile(r"^[+-]?\d*\.\d+(?:[eE][+-]?\d+)?$")
 _MISSING = frozenset({"", "nan", "NaN", "NAN", "null", "NULL", "NA", "n/a"})
+_EOL = re.compile(r"\r\n|\r|\n")  # what pandas' C reader ends a line at
+_DECIMAL_ROWS = 200  # data rows the decimal separator is detected from
+_PANDAS_MAJOR = int(pd.__version__.split(".")[0])
 
 
 def parse_csv_trace(
@@ -111,8 +89,11 @@ def parse_csv_trace(
     decimal: str | None = None,
     axis: int | None = None,
     axis_name: str | None = None,
+    columns: Mapping[str, ColumnSpec] | None = None,
+    sample_period_s: float | None = None,
+    rotary_axes: Collection[str] = (),
 ) -> Trace:
-    """Read a generic CSV trace into SI signals sharing the file's time column.
+    """Read a generic CSV trace into SI signals.
 
     Parameters
     ----------
@@ -120,57 +101,148 @@ def parse_csv_trace(
         Path, the file as bytes, or a binary file object (CSV is read whole).
     units
         Column name -> unit (a key of :data:`UNITS`, e.g. ``"mm"``, ``"rpm"``, ``"ms"``).
-        Overrides units found in the header. Columns with no unit anywhere are kept
-        dimensionless (``unit == ""``) unless named by a known NC variable.
+        Overrides units found in the header.
     time_column
         Name of the time column; default: the first column named like :data:`TIME_NAMES`.
         Its unit (default s) converts it to s; it must increase strictly.
     kinds
-        Column name -> :class:`SignalKind` (or its value string); default from the NC
-        variable name where there is one, else ``unknown``.
+        Column name -> :class:`SignalKind` (its value or an alias of
+        :data:`~backend.ingest.csv_columns.KIND_ALIASES`).
     delimiter, decimal
         Force the field delimiter / decimal separator instead of detecting them.
     axis, axis_name
-        Axis the columns belong to (NC-variable columns carry their own axis number).
+        The upload's axis: columns that name no axis of their own belong to it.
+    columns
+        The ``columns`` spec from :func:`parse_columns`: kind, axis and unit by column.
+    sample_period_s
+        Sample period, s, for a file without a time column: time = ``arange(n) * period``.
+        A time column in the file wins.
+    rotary_axes
+        Axis names (as the file or the spec writes them) of rotary axes: positions and
+        velocities without a given unit are taken in deg and deg/min, not mm and mm/min.
 
     Returns
     -------
     Trace
-        ``format="csv"``; one :class:`TraceSignal` per signal column, ``id`` and ``name``
-        the column header, ``interval`` the median time step. Leading empty cells of a
-        column are dropped, later ones take the last value above them.
+        ``format="csv"``; one :class:`TraceSignal` per numeric signal column, ``id`` and
+        ``name`` the column header, ``interval`` the median time step. Leading empty cells
+        of a column are dropped, later ones take the last value above them. ``metadata``:
+        the file's ``key;value`` lines, ``delimiter``, ``decimal``, ``time_column`` or
+        ``sample_period_s``, and where there are any ``assumed_units``
+        (``"X1_ActualPosition=mm; time=s"``) and ``ignored_columns`` (text columns,
+        ``"; "``-separated).
 
     Raises
     ------
     IngestError
         415 for binary (non-text) content, 422 for text that is not a usable trace.
+
+    Examples
+    --------
+    >>> data = b"X1_ActualPosition,X1_ActualVelocity,Machining_Process\\n1,0,Prep\\n2,10,Cut\\n"
+    >>> trace = parse_csv_trace(data, sample_period_s=0.1, units={"X1_ActualVelocity": "mm/s"})
+    >>> [(s.kind.value, s.axis_name, s.unit) for s in trace]
+    [('position_actual_1', 'X1', 'm'), ('velocity_actual', 'X1', 'm/s')]
+    >>> trace.signals[1].value.tolist(), trace.metadata["ignored_columns"]
+    ([0.0, 0.01], 'Machining_Process')
+    >>> trace.metadata["assumed_units"]
+    'X1_ActualPosition=mm'
     """
-    raw = _read(source)
-    text = _decode(raw)
-    lines = text.splitlines()
-    numbered = [(i + 1, line) for i, line in enumerate(lines) if line.strip()]
-    if not numbered:
-        raise IngestError("CSV file holds only blank lines", 422)
     if decimal is not None and decimal not in (".", ","):
         raise IngestError(f"decimal separator must be '.' or ',', got {decimal!r}", 422)
-    delim = delimiter or _detect_delimiter([line for _, line in numbered[-50:]])
-    # Header, units and metadata sit in the first lines; only those are split here.
-    rows = [(no, _split(row, delim)) for no, row in numbered[:HEADER_LINES]]
-    header_at, data_at = _find_data(rows)
-    width = len(rows[data_at][1])
-    if header_at is not None:
-        width = max(width, len(rows[header_at][1]))
-    names, header_units, names_at = _header(rows, header_at, width)
-    metadata = _metadata(rows[: names_at if names_at is not None else data_at])
-    dec = decimal or _detect_decimal(rows[data_at:], delim)
-    data = numbered[data_at:]
-    columns = _fast_columns(data, delim, dec, width)
-    if columns is None:
-        columns = _columns([(no, _split(line, delim)) for no, line in data], names, dec)
-    return _build(
-        names, header_units, columns, [no for no, _ in data], units or {}, time_column,
-        kinds or {}, axis, axis_name, metadata | {"delimiter": delim, "decimal": dec},
-    )  # fmt: skip
+    if sample_period_s is not None and not (math.isfinite(sample_period_s) and sample_period_s > 0):
+        raise IngestError(f"sample_period_s must be a finite number > 0 s, got {sample_period_s}")
+    raw = _read(source)
+    table = _read_table(raw, *_decode(raw), delimiter, decimal)
+    names = table.names
+    units = dict(units or {})
+    kinds_ = parse_kinds(kinds or {})
+    for key in list(units) + list(kinds_):
+        if key not in names:
+            raise IngestError(
+                f"unit/kind given for column {key!r}, which the file does not have "
+                f"(columns: {', '.join(names)})",
+                422,
+            )
+    specs = resolve_spec(columns or {}, names)
+    for name, spec in specs.items():
+        if spec.unit is not None and name in units and units[name] != spec.unit:
+            raise IngestError(
+                f"column {name!r}: unit given twice ({units[name]!r} in units, "
+                f"{spec.item!r} in columns)",
+                422,
+            )
+    forced = set(units) | set(kinds_) | set(specs)
+    ti = find_time(names, time_column)
+    if ti is not None and names[ti] in specs:
+        raise IngestError(f"columns: item {specs[names[ti]].item!r} names the time column", 422)
+    if (
+        ti is not None
+        and time_column is None
+        and sample_period_s is not None
+        and names[ti] not in forced
+        and table.numeric(ti, forced=False) is None
+    ):
+        ti = None  # a text column named like time (a date): the period gives the time
+    meta = dict(table.metadata)
+    assumed: list[str] = []
+    if ti is None:
+        if sample_period_s is None:
+            raise IngestError(
+                f"no time column found (columns: {', '.join(names)}); "
+                "give sample_period_s (e.g. 0.1) or time_column",
+                422,
+            )
+        time = np.arange(table.rows, dtype=np.float64) * sample_period_s
+        meta["sample_period_s"] = repr(float(sample_period_s))
+    else:
+        hint = "; give sample_period_s (e.g. 0.1) or time_column" if time_column is None else ""
+        time = _time(table, ti, units, assumed, hint)
+        meta["time_column"] = names[ti]
+    if time.size < 2:
+        raise IngestError("CSV trace needs at least two data rows", 422)
+    values: dict[str, np.ndarray] = {}
+    ignored: list[str] = []
+    for j, name in enumerate(names):
+        if j == ti:
+            continue
+        col = table.numeric(j, forced=name in forced)
+        if col is None:
+            ignored.append(name)
+        elif not np.isnan(col).all():
+            values[name] = col
+        elif not (name.startswith("col") or not name) or name in forced:
+            raise IngestError(f"column {name!r} has no values", 422)
+        # else: an empty trailing column from a trailing delimiter
+    if not values:
+        besides = f"the time column {names[ti]!r}" if ti is not None else "the time"
+        text = f"; text columns ignored: {', '.join(ignored)}" if ignored else ""
+        raise IngestError(f"no numeric signal columns besides {besides}{text}", 422)
+    plans = plan_columns(
+        list(values),
+        units=units,
+        header_units=table.header_units,
+        kinds=kinds_,
+        specs=specs,
+        axis=axis,
+        axis_name=axis_name,
+        rotary_axes=rotary_axes,
+    )
+    signals = []
+    intervals: dict[int, float] = {}  # by first sample: most signals share one
+    for name, col in values.items():
+        plan = plans[name]
+        if plan.assumed:
+            assumed.append(f"{name}={plan.file_unit}")
+        signals.append(_signal(name, col, time, plan, intervals))
+    if assumed:
+        meta["assumed_units"] = "; ".join(assumed)
+    if ignored:
+        meta["ignored_columns"] = "; ".join(ignored)
+    return Trace(format=FORMAT, signals=tuple(signals), metadata=meta)
+
+
+# -- reading ------------------------------------------------------------------------------
 
 
 def _read(source: str | os.PathLike[str] | bytes | BinaryIO) -> bytes:
@@ -190,11 +262,22 @@ def _read(source: str | os.PathLike[str] | bytes | BinaryIO) -> bytes:
     return raw
 
 
-def _decode(raw: bytes) -> str:
+def _decode(raw: bytes) -> tuple[str, str]:
+    """The text and its codec: UTF-8 (with or without BOM), else Latin-1."""
     try:
-        return raw.decode("utf-8-sig")
+        return raw.decode("utf-8-sig"), "utf-8"
     except UnicodeDecodeError:
-        return raw.decode("latin-1")
+        return raw.decode("latin-1"), "latin-1"
+
+
+def _lines(text: str, start: int = 0, first_no: int = 1) -> Iterator[tuple[int, int, str]]:
+    """(line number, offset, line) of the lines of ``text`` from offset ``start``."""
+    no, pos = first_no, start
+    for m in _EOL.finditer(text, start):
+        yield no, pos, text[pos : m.start()]
+        pos, no = m.end(), no + 1
+    if pos < len(text):
+        yield no, pos, text[pos:]
 
 
 def _split(line: str, delim: str) -> list[str]:
@@ -202,7 +285,7 @@ def _split(line: str, delim: str) -> list[str]:
         return [f.strip() for f in line.split(delim)]
     try:
         return [f.strip() for f in next(csv.reader([line], delimiter=delim))]
-    except csv.Error as exc:  # NUL bytes, over-long quoted fields
+    except csv.Error as exc:  # over-long quoted fields
         raise IngestError(f"unreadable CSV line {line[:40]!r}: {exc}", 422) from None
 
 
@@ -220,6 +303,20 @@ def _detect_delimiter(sample: Sequence[str]) -> str:
     return best
 
 
+def _tail_lines(text: str, n: int = 50) -> list[str]:
+    """The last ``n`` non-blank lines of ``text``."""
+    window = 65536
+    while True:
+        tail = text[-window:]
+        lines = _EOL.split(tail)
+        if len(tail) < len(text):
+            lines = lines[1:]  # cut by the window
+        found = [line for line in lines if line.strip()][-n:]
+        if len(found) >= n or len(tail) == len(text):
+            return found
+        window *= 4
+
+
 def _is_number(text: str) -> bool:
     if text in _MISSING:
         return True
@@ -230,27 +327,214 @@ def _is_number(text: str) -> bool:
     return True
 
 
-def _is_data_row(fields: list[str]) -> bool:
-    return (
-        len(fields) > 1
-        and any(x not in _MISSING for x in fields)
-        and all(_is_number(x) for x in fields)
-    )
+def _counts(fields: list[str]) -> tuple[int, int]:
+    """(numbers, words) among the non-empty cells of a row."""
+    numbers = words = 0
+    for f in fields:
+        if f not in _MISSING:
+            if _is_number(f):
+                numbers += 1
+            else:
+                words += 1
+    return numbers, words
 
 
-def _find_data(rows: list[tuple[int, list[str]]]) -> tuple[int | None, int]:
-    """Index of the header row (or None) and of the first data row.
+def _is_data_row(fields: list[str], above: list[str] | None) -> bool:
+    """An all-numeric row of two or more fields, or a mostly numeric one under a header.
 
-    The data start at the first all-numeric row of two or more fields; the header is the
-    row above it, and rows above that are ``key;value`` metadata.
+    The second case lets text columns in (``198,0,...,Prep``): a row with at least two
+    numbers and no more words than numbers counts when the row above is all words (or
+    units) of at least as many fields: the header, or a units row.
     """
-    for i in range(len(rows)):
-        if _is_data_row(rows[i][1]):
-            header = i - 1 if i > 0 and len(rows[i - 1][1]) >= 2 else None
-            return header, i
-    raise IngestError(
-        f"no numeric data rows found in the first {len(rows)} lines: not a CSV trace", 422
-    )
+    if len(fields) < 2:
+        return False
+    numbers, words = _counts(fields)
+    if numbers and not words:
+        return True
+    if above is None or numbers < 2 or words > numbers or len(above) < 2:
+        return False
+    while fields and not fields[-1]:
+        fields = fields[:-1]
+    above_numbers, above_words = _counts(above)
+    units_row = all(strip_brackets(f) in UNITS for f in above)  # "1" is a unit there
+    return (units_row or not above_numbers) and above_words > 0 and len(above) >= len(fields)
+
+
+@dataclass
+class _Table:
+    """The file read: column names, header units, and the data block parsed by pandas."""
+
+    names: list[str]
+    header_units: dict[str, str]
+    frame: pd.DataFrame
+    text: str
+    start: int
+    first_line: int
+    delimiter: str
+    decimal: str
+    metadata: dict[str, str]
+    _line_nos: list[int] | None = field(default=None, repr=False)
+
+    @property
+    def rows(self) -> int:
+        return len(self.frame)
+
+    def line_no(self, row: int) -> int:
+        """File line number of data row ``row`` (blank lines skipped as pandas does)."""
+        if self._line_nos is None:
+            blank = " \t".replace(self.delimiter, "")
+            self._line_nos = [
+                no
+                for no, _, line in _lines(self.text, self.start, self.first_line)
+                if line.strip(blank)
+            ]
+        return self._line_nos[row]
+
+    def cell(self, row: int, col: int) -> str:
+        """The cell as written in the file."""
+        no = self.line_no(row)
+        for n, _, line in _lines(self.text, self.start, self.first_line):
+            if n == no:
+                fields = _split(line, self.delimiter)
+                return fields[col] if col < len(fields) else ""
+        return ""
+
+    def numeric(self, col: int, *, forced: bool, hint: str = "") -> np.ndarray | None:
+        """Column ``col`` as float64, NaN where empty; None for a text column (see the
+        module docstring) unless ``forced``. Raises naming the first cell that is no
+        finite number, ``hint`` appended."""
+        s = self.frame[col]
+        name = self.names[col]
+        if s.dtype.kind in "iuf":
+            values = s.to_numpy(dtype=np.float64, na_value=np.nan)
+        else:
+            if not forced and not _is_number(_first_cell(s)):
+                return None  # a text column
+            text = s.astype(object).where(s.notna(), "").astype(str).str.strip()
+            missing = text.isin(_MISSING).to_numpy()
+            if self.decimal == ",":
+                text = text.str.replace(",", ".", regex=False)
+            num = pd.to_numeric(text.where(~missing, ""), errors="coerce")
+            values = num.to_numpy(dtype=np.float64, na_value=np.nan)
+            bad = np.flatnonzero(np.isnan(values) & ~missing)
+            if bad.size:
+                row = int(bad[0])
+                raise IngestError(
+                    f"line {self.line_no(row)}, column {name!r}: "
+                    f"{self.cell(row, col)!r} is not a number{hint}",
+                    422,
+                )
+        inf = np.flatnonzero(np.isinf(values))
+        if inf.size:
+            row = int(inf[0])
+            raise IngestError(
+                f"line {self.line_no(row)}, column {name!r}: {self.cell(row, col)!r} is not finite",
+                422,
+            )
+        return values
+
+
+def _first_cell(s: pd.Series) -> str:
+    """The first non-empty cell of a column read as strings, stripped; "" if none."""
+    for value in s[s.notna()]:
+        cell = str(value).strip()
+        if cell not in _MISSING:
+            return cell
+    return ""
+
+
+def _read_table(
+    raw: bytes, text: str, encoding: str, delimiter: str | None, decimal: str | None
+) -> _Table:
+    tail = _tail_lines(text)
+    if not tail:
+        raise IngestError("CSV file holds only blank lines", 422)
+    delim = delimiter or _detect_delimiter(tail)
+    # Metadata, header and units row sit in the first lines; only those are split here.
+    rows: list[tuple[int, int, list[str]]] = []
+    lines = _lines(text)
+    data_at = None
+    for no, pos, line in lines:
+        if not line.strip():
+            continue
+        fields = _split(line, delim)
+        rows.append((no, pos, fields))
+        if _is_data_row(fields, rows[-2][2] if len(rows) > 1 else None):
+            data_at = len(rows) - 1
+            break
+        if len(rows) >= HEADER_LINES:
+            break
+    if data_at is None:
+        raise IngestError(
+            f"no numeric data rows found in the first {len(rows)} lines: not a CSV trace", 422
+        )
+    header_at = data_at - 1 if data_at > 0 and len(rows[data_at - 1][2]) >= 2 else None
+    width = len(rows[data_at][2])
+    if header_at is not None:
+        width = max(width, len(rows[header_at][2]))
+    header_rows = [(no, f) for no, _, f in rows]
+    names, header_units, names_at = header_names(header_rows, header_at, width)
+    metadata = _metadata(header_rows[: names_at if names_at is not None else data_at])
+    first_no, start, first = rows[data_at]
+    after = (_split(line, delim) for _, _, line in itertools.islice(lines, _DECIMAL_ROWS))
+    sample = [first, *after]
+    dec = decimal or _detect_decimal(sample, delim)
+    offset = start
+    if encoding == "utf-8":
+        offset = len(text[:start].encode()) + (3 if raw.startswith(b"\xef\xbb\xbf") else 0)
+    # pandas reads bytes about twice as fast as a str (it would encode it again)
+    frame = _pandas(memoryview(raw)[offset:], encoding, (text, start, first_no), delim, dec, width)
+    metadata |= {"delimiter": delim, "decimal": dec}
+    return _Table(names, header_units, frame, text, start, first_no, delim, dec, metadata)
+
+
+def _pandas(
+    data: memoryview,
+    encoding: str,
+    where: tuple[str, int, int],
+    delim: str,
+    dec: str,
+    width: int,
+) -> pd.DataFrame:
+    """The data block by pandas' C reader: numeric columns float/int, others strings.
+
+    A row of more fields than the header is an error naming its line, unless the extra
+    fields are all empty (a trailing delimiter).
+    """
+    options: dict[str, Any] = {
+        "sep": delim,
+        "decimal": dec,
+        "header": None,
+        "index_col": False,
+        "engine": "c",
+        "na_values": sorted(_MISSING),
+        "keep_default_na": False,
+        "skip_blank_lines": True,
+        "quotechar": '"',
+        "low_memory": False,
+        "encoding": encoding,
+    }
+    if _PANDAS_MAJOR < 3:  # pandas 3 parses every number as float() would, pandas 2 only so
+        options["float_precision"] = "round_trip"
+    try:
+        return pd.read_csv(io.BytesIO(data), names=range(width), **options)
+    except pd.errors.ParserError as exc:  # too many fields, or broken quoting
+        widest = width
+        for no, _, line in _lines(*where):
+            fields = _split(line, delim)
+            if len(fields) > width and any(fields[width:]):
+                raise IngestError(
+                    f"line {no}: {len(fields)} fields, but the header has {width} columns", 422
+                ) from None
+            widest = max(widest, len(fields))
+        if widest == width:
+            reason = str(exc).replace("Error tokenizing data. C error: ", "").strip()
+            raise IngestError(f"unreadable CSV data: {reason}", 422) from None
+    try:
+        frame = pd.read_csv(io.BytesIO(data), names=range(widest), **options)
+    except (ValueError, OverflowError) as exc:  # ParserError is a ValueError
+        raise IngestError(f"unreadable CSV data: {exc}"[:300], 422) from None
+    return frame.iloc[:, :width]
 
 
 def _metadata(rows: list[tuple[int, list[str]]]) -> dict[str, str]:
@@ -261,53 +545,11 @@ def _metadata(rows: list[tuple[int, list[str]]]) -> dict[str, str]:
     return meta
 
 
-def _header(
-    rows: list[tuple[int, list[str]]], header_at: int | None, width: int
-) -> tuple[list[str], dict[str, str], int | None]:
-    """Column names, the units the header itself gives, and the index of the names row."""
-    if header_at is None:
-        return [f"col{i + 1}" for i in range(width)], {}, None
-    fields = rows[header_at][1]
-    units_row: list[str] | None = None
-    # A units row under the names ("s;mm;A" or "[s];[mm];[A]")?
-    if header_at > 0 and all(_strip_brackets(f) in UNITS for f in fields):
-        above = rows[header_at - 1][1]
-        if len(above) == len(fields):
-            units_row, fields = fields, above
-            header_at -= 1
-    names: list[str] = []
-    units: dict[str, str] = {}
-    for i in range(width):
-        raw = fields[i] if i < len(fields) else ""
-        name = raw or f"col{i + 1}"
-        m = _HEADER_UNIT.match(raw)
-        if m and m.group("unit").strip() in UNITS and not _looks_nc(raw):
-            name = m.group("name") or name
-            units[name] = m.group("unit").strip()
-        if units_row is not None and i < len(units_row) and _strip_brackets(units_row[i]):
-            units[name] = _strip_brackets(units_row[i])
-        names.append(name)
-    dup = sorted({n for n in names if names.count(n) > 1})
-    if dup:
-        raise IngestError(
-            f"line {rows[header_at][0]}: duplicate column name(s) {', '.join(map(repr, dup))}", 422
-        )
-    return names, units, header_at
-
-
-def _strip_brackets(text: str) -> str:
-    return text.strip().strip("[]()").strip()
-
-
-def _looks_nc(name: str) -> bool:
-    return name.lstrip("+").startswith(("/Nck/", "/Channel/", "/DriveVsa/", "/Plc/"))
-
-
-def _detect_decimal(data: list[tuple[int, list[str]]], delim: str) -> str:
+def _detect_decimal(rows: list[list[str]], delim: str) -> str:
     if delim == ",":
         return "."
     comma = dot = 0
-    for _, fields in data[:200]:
+    for fields in rows:
         for f in fields:
             if _COMMA_NUMBER.match(f):
                 comma += 1
@@ -316,195 +558,64 @@ def _detect_decimal(data: list[tuple[int, list[str]]], delim: str) -> str:
     return "," if comma > dot else "."
 
 
-def _fast_columns(
-    data: list[tuple[int, str]], delim: str, dec: str, width: int
-) -> list[np.ndarray] | None:
-    """Columns by numpy's C reader (~20x faster), or None if anything is unusual.
-
-    Any file this refuses (empty cells, ragged rows, words, inf) goes through
-    :func:`_columns`, which accepts or rejects it with a message naming the line.
-    """
-    lines = [line for _, line in data]
-    if dec == "," and delim != ",":
-        lines = [line.replace(",", ".") for line in lines]
-    try:
-        arr = np.loadtxt(
-            lines, delimiter=delim, dtype=np.float64, comments=None, ndmin=2, quotechar='"'
-        )
-    except ValueError:
-        return None
-    if arr.shape != (len(lines), width) or np.isinf(arr).any():
-        return None
-    return [np.ascontiguousarray(arr[:, i]) for i in range(width)]
+# -- building the trace -------------------------------------------------------------------
 
 
-def _columns(data: list[tuple[int, list[str]]], names: list[str], dec: str) -> list[np.ndarray]:
-    """Columns parsed cell by cell: empty cells are NaN (filled later), errors name the line."""
-    width = len(names)
-    cols: list[list[float | None]] = [[] for _ in range(width)]
-    for no, fields in data:
-        if len(fields) > width:
-            if any(fields[width:]):
-                raise IngestError(
-                    f"line {no}: {len(fields)} fields, but the header has {width} columns", 422
-                )
-            fields = fields[:width]
-        for i in range(width):
-            text = fields[i] if i < len(fields) else ""
-            if text in _MISSING:
-                cols[i].append(None)
-                continue
-            if dec == ",":
-                text = text.replace(",", ".")
-            try:
-                value = float(text)
-            except ValueError:
-                raise IngestError(
-                    f"line {no}, column {names[i]!r}: {fields[i]!r} is not a number", 422
-                ) from None
-            if not math.isfinite(value):
-                raise IngestError(
-                    f"line {no}, column {names[i]!r}: {fields[i]!r} is not finite", 422
-                )
-            cols[i].append(value)
-    return [np.array([np.nan if v is None else v for v in c], dtype=np.float64) for c in cols]
-
-
-def _find_time(names: list[str], time_column: str | None) -> int:
-    if time_column is not None:
-        if time_column not in names:
-            raise IngestError(
-                f"time column {time_column!r} not in the file (columns: {', '.join(names)})", 422
-            )
-        return names.index(time_column)
-    for i, name in enumerate(names):
-        if _strip_brackets(name).lower() in TIME_NAMES:
-            return i
-    for i, name in enumerate(names):
-        if name.lower().startswith(("time", "zeit")):
-            return i
-    raise IngestError(
-        f"no time column found (columns: {', '.join(names)}); name it with time_column", 422
-    )
-
-
-def _unit(column: str, unit: str) -> tuple[str, float]:
-    key = unit.strip()
-    if key in UNITS:
-        return UNITS[key]
-    raise IngestError(
-        f"column {column!r}: unknown unit {unit!r} (known: {', '.join(u for u in UNITS if u)})",
-        422,
-    )
-
-
-def _build(
-    names: list[str],
-    header_units: dict[str, str],
-    columns: list[np.ndarray],
-    line_nos: list[int],
-    units: Mapping[str, str],
-    time_column: str | None,
-    kinds: Mapping[str, SignalKind | str],
-    axis: int | None,
-    axis_name: str | None,
-    metadata: dict[str, str],
-) -> Trace:
-    for key in list(units) + list(kinds):
-        if key not in names:
-            raise IngestError(
-                f"unit/kind given for column {key!r}, which the file does not have "
-                f"(columns: {', '.join(names)})",
-                422,
-            )
-    ti = _find_time(names, time_column)
-    t_name = names[ti]
-    t_unit, t_scale = _unit(t_name, units.get(t_name, header_units.get(t_name, "s")))
+def _time(
+    table: _Table, ti: int, units: Mapping[str, str], assumed: list[str], hint: str
+) -> np.ndarray:
+    t_name = table.names[ti]
+    given = units.get(t_name, table.header_units.get(t_name))
+    if given is None:
+        assumed.append(f"{t_name}=s")
+    t_unit, t_scale = si_unit(t_name, given or "s")
     if t_unit != "s":
         raise IngestError(f"time column {t_name!r}: unit must be a time unit, not {t_unit!r}", 422)
-    t_col = columns[ti]
+    t_col = table.numeric(ti, forced=True, hint=hint)
+    assert t_col is not None  # forced: a number or an error
     empty = np.flatnonzero(np.isnan(t_col))
     if empty.size:
         raise IngestError(
-            f"line {line_nos[int(empty[0])]}, time column {t_name!r}: empty time", 422
+            f"line {table.line_no(int(empty[0]))}, time column {t_name!r}: empty time", 422
         )
     time = t_col * t_scale
     back = np.flatnonzero(np.diff(time) <= 0.0)
     if back.size:
         i = int(back[0]) + 1
         raise IngestError(
-            f"line {line_nos[i]}, time column {t_name!r}: time {t_col[i]:g} does not increase "
-            f"(previous {t_col[i - 1]:g})",
+            f"line {table.line_no(i)}, time column {t_name!r}: time {t_col[i]:g} does not "
+            f"increase (previous {t_col[i - 1]:g})",
             422,
         )
-    if time.size < 2:
-        raise IngestError("CSV trace needs at least two data rows", 422)
-    signals: list[TraceSignal] = []
-    for i, name in enumerate(names):
-        if i == ti:
-            continue
-        col = columns[i]
-        present = np.flatnonzero(~np.isnan(col))
-        first = int(present[0]) if present.size else None
-        if first is None:
-            if name.startswith("col") or not name:
-                continue  # an empty trailing column from a trailing delimiter
-            raise IngestError(f"column {name!r} has no values", 422)
-        signals.append(_signal(name, col, first, time, units, header_units, kinds, axis, axis_name))
-    if not signals:
-        raise IngestError(f"no signal columns besides the time column {t_name!r}", 422)
-    return Trace(format=FORMAT, signals=tuple(signals), metadata=metadata)
+    return time
 
 
 def _signal(
-    name: str,
-    col: np.ndarray,
-    first: int,
-    time: np.ndarray,
-    units: Mapping[str, str],
-    header_units: dict[str, str],
-    kinds: Mapping[str, SignalKind | str],
-    axis: int | None,
-    axis_name: str | None,
+    name: str, col: np.ndarray, time: np.ndarray, plan: ColumnPlan, intervals: dict[int, float]
 ) -> TraceSignal:
+    first = int(np.flatnonzero(~np.isnan(col))[0])
     values = col[first:]
     # forward fill the empty cells
     idx = np.where(np.isnan(values), 0, np.arange(values.size))
     np.maximum.accumulate(idx, out=idx)
     values = values[idx]
-    variable, nc_axis = split_name(name.lstrip("+"))
-    nc = _looks_nc(name) and base_variable(variable) in VARIABLES
-    kind = SignalKind.UNKNOWN
-    file_unit = units.get(name, header_units.get(name))
-    if nc:
-        info = variable_info(name.lstrip("+"))
-        kind = info.kind
-        if file_unit is None:
-            file_unit = info.rule.file_unit
-    if name in kinds:
-        try:
-            kind = SignalKind(kinds[name])
-        except ValueError:
-            raise IngestError(
-                f"column {name!r}: unknown kind {kinds[name]!r} "
-                f"(known: {', '.join(k.value for k in SignalKind)})",
-                422,
-            ) from None
-    unit, scale = _unit(name, file_unit or "")
+    unit, scale = si_unit(name, plan.file_unit)
     t = time[first:]
-    interval = float(np.median(np.diff(t))) if t.size > 1 else float(np.median(np.diff(time)))
-    the_axis = nc_axis if nc_axis is not None else axis
+    if first not in intervals:
+        steps = np.diff(t if t.size > 1 else time)
+        intervals[first] = float(np.median(steps))
+    interval = intervals[first]
     return TraceSignal(
         id=name,
         name=name,
-        variable=variable if _looks_nc(name) else name,
-        axis=the_axis,
-        axis_name=axis_name if axis_name is not None or the_axis is None else f"AX{the_axis}",
+        variable=split_name(name.lstrip("+"))[0] if looks_nc(name) else name,
+        axis=plan.axis,
+        axis_name=plan.axis_name,
         description="",
-        kind=kind,
+        kind=plan.kind,
         unit=unit,
         interval=interval,
         time=t.copy(),
         value=values * scale if scale != 1.0 else values,
-        file_unit=file_unit or "",
+        file_unit=plan.file_unit,
     )

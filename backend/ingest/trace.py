@@ -192,3 +192,12 @@ class Trace:
         """The first signal of a kind (and axis), or None."""
         found = self.select(kind, axis)
         return found[0] if found else None
+
+
+def file_axes(trace: Trace) -> list[str]:
+    """The axis names of a trace's signals, in file order (first appearance), each once.
+
+    For a CSV export of several axes (``X1_ActualPosition``, ``Y1_ActualPosition`` ...) these
+    are the file's own names (``["X1", "Y1"]``), to be mapped to the machine's axes.
+    """
+    return list(dict.fromkeys(s.axis_name for s in trace.signals if s.axis_name is not None))

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from backend.ingest.csv_trace import UNITS, parse_csv_trace
@@ -162,25 +162,36 @@ def test_csv_module_errors_are_mapped():
     _fails(b'time;x\n0;1\n1;"' + b"9" * 200_000 + b'"\n', 422, "unreadable CSV line")
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=60, deadline=None)
 @given(
     st.lists(
-        st.lists(st.floats(-1e9, 1e9, allow_nan=False), min_size=3, max_size=3),
-        min_size=1,
+        st.lists(st.none() | st.floats(-1e9, 1e9, allow_nan=False), min_size=3, max_size=3),
+        min_size=2,
         max_size=30,
     ),
     st.sampled_from([(";", ","), (",", "."), ("\t", ".")]),
 )
-def test_fast_reader_agrees_with_cell_by_cell_reader(rows, fmt):
-    from backend.ingest.csv_trace import _columns, _fast_columns, _split
+def test_reader_agrees_with_cell_by_cell_reference(rows, fmt):
+    """pandas' reader against Python's float() of every cell, forward-filled by hand.
 
+    (Was: the np.loadtxt fast path against the cell-by-cell reader; both are gone.)
+    """
+    assume(all(any(r[j] is not None for r in rows) for j in range(3)))  # empty: an error
     delim, dec = fmt
-    data = [
-        (i + 2, delim.join(repr(v).replace(".", dec) if dec == "," else repr(v) for v in row))
-        for i, row in enumerate(rows)
-    ]
-    fast = _fast_columns(data, delim, dec, 3)
-    slow = _columns([(no, _split(line, delim)) for no, line in data], ["a", "b", "c"], dec)
-    assert fast is not None
-    for f, s in zip(fast, slow, strict=True):
-        np.testing.assert_array_equal(f, s)
+
+    def cell(v: float | None) -> str:
+        return "" if v is None else repr(v).replace(".", dec)
+
+    lines = ["time" + delim + delim.join("abc")]
+    lines += [delim.join([str(i), *map(cell, row)]) for i, row in enumerate(rows)]
+    trace = parse_csv_trace(("\n".join(lines) + "\n").encode(), units=dict.fromkeys("abc", "1"))
+    signals = {s.id: s for s in trace}
+    for j, name in enumerate("abc"):
+        written = [float(cell(r[j]).replace(",", ".")) if r[j] is not None else None for r in rows]
+        present = [i for i, v in enumerate(written) if v is not None]
+        expected, last = [], None
+        for v in written[present[0] :]:
+            last = v if v is not None else last
+            expected.append(last)
+        np.testing.assert_array_equal(signals[name].value, expected)
+        np.testing.assert_array_equal(signals[name].time, np.arange(present[0], len(rows)))
