@@ -98,9 +98,10 @@ def install(db: Database, settings: Settings) -> None:
     created = 0
     ids: dict[str, int] = {}
     for filename, content, meta, after in demo_uploads():
-        upload_id, new = uploads.store_bytes(
+        stored = uploads.store_bytes(
             db, settings.spool_dir, content, filename, meta, chunk_bytes=settings.blob_chunk_bytes
         )
+        upload_id, new = stored.upload_id, stored.created
         ids[filename] = upload_id
         created += new
         if new and after:

@@ -17,6 +17,7 @@ from sqlalchemy import (
     DateTime,
     Float,
     ForeignKey,
+    Index,
     Integer,
     LargeBinary,
     String,
@@ -146,6 +147,15 @@ class Upload(Base):
     summary: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
     # Key of the content's file in the blob store; NULL: the content is in upload_chunks.
     content_key: Mapped[str | None] = mapped_column(String(100), nullable=True, default=None)
+    # The form fields that decide how the file is parsed (axis_map, units, columns, ...),
+    # as sent: a correction re-parses the stored content with them.
+    options: Mapped[dict[str, str]] = mapped_column(JSON, default=dict)
+    # Set on the later uploads of a file that held several machine axes: the upload that
+    # holds the file and its signals (its ``sha256`` is the file's, this row's is derived),
+    # and is deleted with it (by the service: SQLite cannot add a foreign key to a table).
+    source_upload_id: Mapped[int | None] = mapped_column(
+        Integer, nullable=True, default=None, index=True
+    )
 
     machine: Mapped[Machine] = relationship()
     axis: Mapped[Axis | None] = relationship()
@@ -280,6 +290,36 @@ class AERecordRow(Base):
     samples: Mapped[bytes] = mapped_column(LargeBinary)  # empty when samples_key is set
     samples_key: Mapped[str | None] = mapped_column(String(64), nullable=True, default=None)
     samples_offset: Mapped[int | None] = mapped_column(BigInteger, nullable=True, default=None)
+
+
+class AuditEntry(Base):
+    """Who changed or removed what, when: deletions and corrections of uploads."""
+
+    __tablename__ = "audit_log"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow, index=True)
+    actor: Mapped[str] = mapped_column(String(128))
+    action: Mapped[str] = mapped_column(String(32))
+    subject: Mapped[str] = mapped_column(String(128))
+    detail: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
+
+
+class UploadRefusal(Base):
+    """An upload the service refused (nothing stored): shown beside the axis it was for."""
+
+    __tablename__ = "upload_refusals"
+    __table_args__ = (Index("ix_upload_refusals_machine_at", "machine", "at"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    actor: Mapped[str] = mapped_column(String(128))
+    machine: Mapped[str] = mapped_column(String(64))
+    axis: Mapped[str | None] = mapped_column(String(16), nullable=True)
+    filename: Mapped[str] = mapped_column(String(255), default="")
+    status_code: Mapped[int] = mapped_column(Integer)
+    message: Mapped[str] = mapped_column(Text)
+    field: Mapped[str | None] = mapped_column(String(64), nullable=True)
 
 
 class IdempotencyKey(Base):

@@ -15,14 +15,16 @@ from backend.services.uploads import UploadError
 from backend.storage.spool import SpoolError
 
 
-def error_body(status_code: int, message: str, field: str | None = None) -> JSONResponse:
-    return JSONResponse({"detail": message, "field": field}, status_code=status_code)
+def error_body(
+    status_code: int, message: str, field: str | None = None, **extra: object
+) -> JSONResponse:
+    return JSONResponse({"detail": message, "field": field, **extra}, status_code=status_code)
 
 
 def install(app: FastAPI) -> None:
     @app.exception_handler(UploadError)
     async def _rejected(_: Request, exc: UploadError) -> JSONResponse:
-        return error_body(exc.status_code, exc.message, exc.field)
+        return error_body(exc.status_code, exc.message, exc.field, **exc.extra)
 
     @app.exception_handler(MachineError)
     async def _machine(_: Request, exc: MachineError) -> JSONResponse:
@@ -34,7 +36,7 @@ def install(app: FastAPI) -> None:
 
     @app.exception_handler(IngestError)
     async def _ingest(_: Request, exc: IngestError) -> JSONResponse:
-        return error_body(exc.status_code, exc.message, "file")
+        return error_body(exc.status_code, exc.message, exc.field)
 
     @app.exception_handler(HTTPException)
     async def _http(_: Request, exc: HTTPException) -> JSONResponse:

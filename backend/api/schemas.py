@@ -199,6 +199,38 @@ class UploadCreated(BaseModel):
     kind: str
     sha256: str
     status: str
+    updated: bool = False
+    """The same content had failed before and was corrected with the metadata sent now."""
+    axes: list[str] = []
+    """A trace's machine axes, this upload's own first."""
+    parts: list[int] = []
+    """The uploads made for the trace's further axes (one per axis)."""
+
+
+class RefusalOut(BaseModel):
+    """An upload that was refused, nothing stored."""
+
+    model_config = ConfigDict(from_attributes=True)
+
+    id: int
+    at: datetime
+    machine: str
+    axis: str | None
+    filename: str
+    status_code: int
+    message: str
+    field: str | None
+
+
+class AuditOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+
+    id: int
+    at: datetime
+    actor: str
+    action: str
+    subject: str
+    detail: dict[str, Any]
 
 
 class UploadOut(BaseModel):
@@ -218,6 +250,10 @@ class UploadOut(BaseModel):
     is_demo: bool
     label: str
     summary: dict[str, Any]
+    options: dict[str, str] = {}
+    """The parse options it was sent with (axis_map, units, columns, ...)."""
+    source_upload_id: int | None = None
+    """For a further axis of a file: the upload that holds the file (and its SHA-256)."""
 
     @classmethod
     def of(cls, upload: Upload) -> UploadOut:
@@ -238,6 +274,8 @@ class UploadOut(BaseModel):
             is_demo=upload.is_demo,
             label=upload.label,
             summary=upload.summary or {},
+            options=upload.options or {},
+            source_upload_id=upload.source_upload_id,
         )
 
 

@@ -21,6 +21,19 @@ def add_metadata_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sample-rate-hz", type=float, default=None, help="AE sample rate (Hz)")
     p.add_argument("--label", default=None, help="free-text label stored with each upload")
     p.add_argument(
+        "--axis-map", default=None, help="file axis to machine axis, e.g. '7=C' or 'X1=X,Y1=Y'"
+    )
+    p.add_argument(
+        "--columns",
+        default=None,
+        help="CSV traces: KIND[@AXIS]=COLUMN[:UNIT],... e.g. "
+        "'position_setpoint=X1_CommandPosition:mm,position_actual=X1_ActualPosition:mm'",
+    )
+    p.add_argument("--units", default=None, help="CSV traces: COLUMN=UNIT,... e.g. 'pos=mm'")
+    p.add_argument(
+        "--sample-period-s", type=float, default=None, help="CSV traces without a time column"
+    )
+    p.add_argument(
         "--field",
         action="append",
         default=[],
@@ -39,6 +52,11 @@ def metadata_fields(args: argparse.Namespace) -> dict[str, str]:
         fields[name.strip()] = value
     if args.sample_rate_hz is not None:
         fields["sample_rate_hz"] = f"{args.sample_rate_hz:g}"
+    if args.sample_period_s is not None:
+        fields["sample_period_s"] = f"{args.sample_period_s:g}"
+    for name in ("axis_map", "columns", "units"):
+        if value := getattr(args, name):
+            fields[name] = value
     if args.label:
         fields["label"] = args.label
     return fields

@@ -19,6 +19,7 @@ from sqlalchemy.orm import Session
 
 from backend import units
 from backend.db import Database
+from backend.ingest.axes import MEASURED  # trace signal kind -> model signal
 from backend.ingest.trace import SignalKind, TraceSignal
 from backend.jobs.runner import JobContext
 from backend.models import Axis, Result, Upload
@@ -33,17 +34,6 @@ STORED_POINTS = 20_000  # per signal kept for charts; metrics use every sample
 # SINAMICS reports currents as rms values (r0078, the trace's ActCurr); the model's i_q is the
 # peak of the phase current (amplitude-invariant dq): measured rms -> peak before comparing.
 IQ_RMS_TO_PEAK = math.sqrt(2.0)
-
-# Trace signal kind -> model signal (sim_core._kernel.SIGNALS), in order of preference.
-MEASURED: Mapping[str, tuple[SignalKind, ...]] = {
-    "x_L": (SignalKind.POSITION_ACTUAL_2,),
-    "x_M": (SignalKind.POSITION_ACTUAL_1,),
-    "e": (SignalKind.FOLLOWING_ERROR, SignalKind.CONTROL_DEVIATION),
-    "v_L": (SignalKind.VELOCITY_ACTUAL,),
-    "w_M": (SignalKind.MOTOR_SPEED,),
-    "i_q": (SignalKind.IQ,),
-    "tau_ref": (SignalKind.TORQUE_SETPOINT,),
-}
 
 
 @dataclass
@@ -113,7 +103,7 @@ def trace_of(session: Session, upload: Upload) -> tuple[Axis, list[TraceSignal]]
     """The axis of a trace upload and its parsed signals."""
     if upload.axis is None:
         raise ValueError(f"upload {upload.id} names no axis; upload it with the form field 'axis'")
-    return upload.axis, signals.load_signals(session, upload.id)
+    return upload.axis, signals.load_signals(session, upload.source_upload_id or upload.id)
 
 
 def load_trace_input(session: Session, upload: Upload) -> tuple[Axis, TraceInput]:

@@ -18,6 +18,8 @@ from typing import Any
 from sqlalchemy.orm import Session
 
 from backend.ingest.ae_sandbox import SpooledCapture, read_ae_spooled
+from backend.ingest.axes import AxisInfo, MappedTrace, map_axes, parse_axis_map
+from backend.ingest.csv_columns import parse_columns
 from backend.ingest.csv_trace import parse_csv_trace
 from backend.ingest.errors import IngestError
 from backend.ingest.sinumerik import parse_sinumerik
@@ -28,13 +30,24 @@ from backend.services.signals import store_signals
 _AXIS_INDEX = re.compile(rb"\[u1,\s*(\d+)\s*\]")
 
 
-@dataclass(frozen=True)
-class AxisInfo:
-    """What parsing needs to know of the machine: axis names and which are rotary."""
+__all__ = ["PARSE_OPTIONS", "AxisInfo", "Ingested", "ingest", "parse_units", "samples_path"]
 
-    upload_axis: str | None
-    rotary: frozenset[str]
-    known: frozenset[str]
+PARSE_OPTIONS = (
+    "axis_map",
+    "units",
+    "columns",
+    "time_column",
+    "sample_period_s",
+    "content",
+    "sample_rate_hz",
+    "threshold_v",
+)
+"""The form fields that decide how a file is parsed and processed, kept with the upload."""
+
+# Column names that say a CSV is a drive trace, not an AE capture (see csv_trace).
+_TRACE_NAMES = re.compile(
+    rb"(command|actual)[ _.]?(position|velocity)|currentfeedback|/nck/|nckservo", re.IGNORECASE
+)
 
 
 @dataclass
@@ -55,6 +68,8 @@ class Ingested:
     jobs: tuple[str, ...] = field(default=())
     job_args: dict[str, dict[str, Any]] = field(default_factory=dict)
     samples_file: Path | None = None
+    axes: tuple[str, ...] = ()
+    """A trace's machine axes, the upload's own first: one upload each."""
 
 
 def ingest(
@@ -65,15 +80,20 @@ def ingest(
     Raises :class:`IngestError` (4xx) for content that cannot be accepted.
     """
     if kind == "sinumerik_trace":
-        return _trace(kind, _sinumerik(path, head, fields, axes))
-    if kind == "csv" and (fields.get("units") or fields.get("content") == "trace"):
+        names = parse_axis_map(fields.get("axis_map", ""), axes)
+        return _trace(kind, map_axes(_sinumerik(path, head, names, axes), names, axes))
+    if kind == "csv" and _is_trace_csv(head, fields):
+        names = parse_axis_map(fields.get("axis_map", ""), axes)
         trace = parse_csv_trace(
             path,
             units=parse_units(fields.get("units", "")),
             time_column=fields.get("time_column") or None,
+            columns=parse_columns(fields.get("columns", "")),
+            sample_period_s=_number(fields, "sample_period_s"),
             axis_name=axes.upload_axis,
+            rotary_axes=_rotary_file_axes(names, axes),
         )
-        return _trace("csv_trace", trace)
+        return _trace("csv_trace", map_axes(trace, names, axes))
     ae_kind = "tiepie_csv" if kind == "csv" else kind
     capture = read_ae_spooled(
         path, samples_path(path), kind=ae_kind, sample_rate_hz=_number(fields, "sample_rate_hz")
@@ -90,18 +110,45 @@ def samples_path(spooled: Path) -> Path:
     return spooled.with_name(spooled.name.removesuffix(".part") + ".samples.part")
 
 
-def _trace(kind: str, trace: Trace) -> Ingested:
+def _is_trace_csv(head: bytes, fields: Mapping[str, str]) -> bool:
+    """A CSV is a drive trace when the form says so (or gives trace options) or when its
+    column names say so; otherwise it is read as a TiePie AE capture."""
+    content = fields.get("content", "").strip()
+    if content:
+        if content not in ("trace", "ae"):
+            raise IngestError(f"form field 'content' must be 'trace' or 'ae', got {content!r}")
+        return content == "trace"
+    trace_fields = ("units", "columns", "sample_period_s", "time_column", "axis_map")
+    return any(fields.get(f, "").strip() for f in trace_fields) or bool(_TRACE_NAMES.search(head))
+
+
+def _rotary_file_axes(names: Mapping[str, str], axes: AxisInfo) -> frozenset[str]:
+    """The file axes that are rotary machine axes: mapped to one, or named like one."""
+    mapped = {label for label, axis in names.items() if axis in axes.rotary}
+    return frozenset(mapped | axes.rotary)
+
+
+def _trace(kind: str, mapped: MappedTrace) -> Ingested:
+    trace = mapped.trace
     signals = list(trace)
-    summary = {
+    summary: dict[str, Any] = {
         "signals": len(signals),
         "samples": int(sum(s.value.size for s in signals)),
-        "axes": sorted({s.axis_name for s in signals if s.axis_name}),
+        "axes": list(mapped.axes),
+        "file_axes": list(mapped.file_axes),
     }
+    notes = list(mapped.notes)
+    for key, what in (("assumed_units", "units assumed"), ("ignored_columns", "text columns")):
+        if value := trace.metadata.get(key):
+            notes.append(f"{what}: {value}")
+    if notes:
+        summary["notes"] = notes
     return Ingested(
         kind,
         summary,
         lambda session, upload_id, _samples, _content: store_signals(session, upload_id, trace),
         jobs=("compare",),
+        axes=mapped.axes,
     )
 
 
@@ -139,28 +186,15 @@ def _number(fields: Mapping[str, str], name: str) -> float | None:
     return value
 
 
-def _sinumerik(path: Path, head: bytes, fields: Mapping[str, str], axes: AxisInfo) -> Trace:
+def _sinumerik(path: Path, head: bytes, names: Mapping[str, str], axes: AxisInfo) -> Trace:
+    """Parse with the rotary axes known, so their positions are read in degrees."""
     numbers = sorted({int(n) for n in _AXIS_INDEX.findall(head)})
-    names = axis_map(fields.get("axis_map", ""), axes)
-    if not names and axes.upload_axis and len(numbers) == 1:
+    by_number = {int(k): v for k, v in names.items() if k.isdigit()}
+    if not by_number and axes.upload_axis and len(numbers) == 1:
         # One axis in the file, one named in the upload: they are the same.
-        names = {numbers[0]: axes.upload_axis}
-    rotary = [n for n, name in names.items() if name in axes.rotary]
-    return parse_sinumerik(path, rotary_axes=rotary, axis_names=names)
-
-
-def axis_map(text: str, axes: AxisInfo) -> dict[int, str]:
-    """``"2=Y1, 3=Y2"`` -> ``{2: "Y1", 3: "Y2"}``: trace axis numbers to machine axes."""
-    result: dict[int, str] = {}
-    for item in filter(None, (part.strip() for part in text.split(","))):
-        number, sep, name = item.partition("=")
-        if not sep or not number.strip().isdigit():
-            raise IngestError(f"axis_map entry {item!r} is not '<number>=<axis>'", 422)
-        if name.strip() not in axes.known:
-            known = ", ".join(sorted(axes.known))
-            raise IngestError(f"axis_map names unknown axis {name.strip()!r} (known: {known})", 422)
-        result[int(number)] = name.strip()
-    return result
+        by_number = {numbers[0]: axes.upload_axis}
+    rotary = [n for n, name in by_number.items() if name in axes.rotary]
+    return parse_sinumerik(path, rotary_axes=rotary, axis_names=by_number)
 
 
 def parse_units(text: str) -> dict[str, str]:

@@ -16,17 +16,18 @@ import math
 import re
 import secrets
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Any
 
 from sqlalchemy import func, insert, select
 from sqlalchemy.orm import Session
 
 from backend.db import Database
-from backend.ingest.sniff import HEAD_BYTES, KINDS, sniff_kind
+from backend.ingest.sniff import HEAD_BYTES, KINDS, refusal_reason, sniff_kind
 from backend.models import AERecordRow, Axis, IdempotencyKey, Job, Machine, Upload, UploadChunk
-from backend.services.ingest import AxisInfo, ingest, samples_path
+from backend.services.ingest import PARSE_OPTIONS, AxisInfo, Ingested, ingest, samples_path
 from backend.storage.blobs import BlobStore, blob_store
 from backend.storage.spool import SPOOL_SUFFIX, SpooledFile
 
@@ -37,11 +38,19 @@ MAX_FEED_MM_MIN = 200_000.0  # chosen because 4x the GEISS rapid traverse (50000
 class UploadError(Exception):
     """Bad upload input; ``field`` names the form field at fault when there is one."""
 
-    def __init__(self, status_code: int, message: str, field: str | None = None) -> None:
+    def __init__(
+        self,
+        status_code: int,
+        message: str,
+        field: str | None = None,
+        extra: Mapping[str, Any] | None = None,
+    ) -> None:
         super().__init__(message)
         self.status_code = status_code
         self.message = message
         self.field = field
+        self.extra = dict(extra or {})
+        """More of the error body, e.g. the earlier upload a 409 is about."""
 
 
 @dataclass(frozen=True)
@@ -55,6 +64,20 @@ class UploadMeta:
     recorded_at: datetime | None = None
     label: str = ""
     is_demo: bool = False
+    options: Mapping[str, str] = field(default_factory=dict)
+    """The parse options as sent (:data:`~backend.services.ingest.PARSE_OPTIONS`)."""
+
+
+@dataclass(frozen=True)
+class Stored:
+    """What :func:`store` did: ``created`` a new upload, or found the same content stored
+    before: with the same metadata (a retry), or as a failed upload that the metadata sent
+    now should correct (``correction``: the fields of that edit, see
+    :func:`backend.services.upload_changes.edit`)."""
+
+    upload_id: int
+    created: bool
+    correction: dict[str, Any] | None = None
 
 
 def parse_meta(fields: Mapping[str, str]) -> UploadMeta:
@@ -95,7 +118,8 @@ def parse_meta(fields: Mapping[str, str]) -> UploadMeta:
         if recorded_at.tzinfo is None:
             recorded_at = recorded_at.replace(tzinfo=UTC)
     label = fields.get("label", "").strip()[:128]
-    return UploadMeta(machine, axis, direction, feed_m_s, recorded_at, label)
+    options = {k: v for k in PARSE_OPTIONS if (v := fields.get(k, "").strip())}
+    return UploadMeta(machine, axis, direction, feed_m_s, recorded_at, label, options=options)
 
 
 def store(
@@ -104,40 +128,29 @@ def store(
     meta: UploadMeta,
     *,
     chunk_bytes: int,
-    fields: Mapping[str, str] | None = None,
     idempotency_key: str | None = None,
-) -> tuple[int, bool]:
-    """Parse and store a spooled file with its metadata. Returns ``(upload_id, created)``.
+    owner: str = "",
+) -> Stored:
+    """Parse and store a spooled file with its metadata.
 
-    The same content (by SHA-256) stored before returns that upload and ``created=False``.
-    A file that fails to parse raises :class:`~backend.ingest.errors.IngestError` and
-    nothing is stored. The spool file is removed in every case.
+    The same content (by SHA-256) stored before with the same metadata returns that upload
+    (a retry); with other metadata it is a 409 naming the earlier upload and what differs,
+    unless the earlier upload failed: then it is corrected with the new metadata. A file
+    that cannot be processed as sent raises :class:`~backend.ingest.errors.IngestError`
+    and nothing is stored. A trace of several machine axes is stored once, as one upload
+    per axis. The spool file is removed in every case.
     """
     try:
-        if any(not ch.isprintable() for ch in spooled.filename):
-            raise UploadError(
-                422, "the file name contains control characters (e.g. NUL); rename the file", "file"
-            )
-        if spooled.size == 0:
-            raise UploadError(422, "the uploaded file is empty", "file")
-        kind = sniff_kind(spooled.head)
-        if kind is None:
-            raise UploadError(
-                415,
-                "file content is not a supported format; expected one of: "
-                + ", ".join(KINDS.values()),
-                "file",
-            )
+        kind = _check_file(spooled)
+        scoped = scoped_key(idempotency_key, owner)
         with db.read() as session:
-            _, axis, axes = _resolve_axis(session, meta)
-            existing = session.scalar(select(Upload.id).where(Upload.sha256 == spooled.sha256))
-        if existing is not None:
-            if idempotency_key:
-                with db.write() as session:
-                    _remember_key(session, idempotency_key, existing)
-            return existing, False
+            _, axis, axes = resolve_axis(session, meta)
+            earlier = _earlier(session, scoped, spooled.sha256)
+            differs = None if earlier is None else _check_same_content(earlier, meta)
+        if earlier is not None and differs is not None:
+            return _same_content(db, earlier.id, differs, meta, scoped)
         # The slow part, outside any transaction: parse the whole file.
-        ingested = ingest(spooled.path, kind, spooled.head, fields or {}, axes)
+        ingested = ingest(spooled.path, kind, spooled.head, meta.options, axes)
         # Beside SQLite the bytes become files before the (then short) write transaction:
         # fsync'd and renamed into the blob store, so the commit below only names them.
         content_key = samples_key = None
@@ -147,43 +160,200 @@ def store(
             if ingested.samples_file is not None:
                 samples_key = blobs.put(ingested.samples_file, blobs.new_samples_key())
         with db.write() as session:
-            machine, axis, _ = _resolve_axis(session, meta)
+            machine, axis, _ = resolve_axis(session, meta)
             existing = session.scalar(select(Upload.id).where(Upload.sha256 == spooled.sha256))
             if existing is not None:  # the same file arrived twice at once
-                _remember_key(session, idempotency_key, existing)
+                _remember_key(session, scoped, existing)
                 if blobs is not None and samples_key is not None:  # the other upload has
                     blobs.path(samples_key).unlink(missing_ok=True)  # its own samples file
-                return existing, False
+                return Stored(existing, created=False)
             upload = Upload(
                 machine_id=machine.id,
-                axis_id=axis.id if axis else None,
                 original_filename=_display_name(spooled.filename),
-                kind=ingested.kind,
                 size_bytes=spooled.size,
                 sha256=spooled.sha256,
                 direction=meta.direction,
                 feed_m_s=meta.feed_m_s,
                 recorded_at=meta.recorded_at,
-                status="queued" if ingested.jobs else "stored",
-                summary=ingested.summary,
                 is_demo=meta.is_demo,
                 label=meta.label,
                 content_key=content_key,
+                options=dict(meta.options),
             )
             session.add(upload)
-            session.flush()
+            place(session, upload, machine, axis, ingested, samples_key)
             if content_key is None:
                 _write_chunks(session, upload.id, spooled.path, chunk_bytes)
-            ingested.persist(session, upload.id, samples_key, content_key)
-            _remember_key(session, idempotency_key, upload.id)
-            session.add_all(
-                Job(upload_id=upload.id, kind=k, args=ingested.job_args.get(k, {}))
-                for k in ingested.jobs
-            )
-            return upload.id, True
+            _remember_key(session, scoped, upload.id)
+            return Stored(upload.id, created=True)
     finally:
         spooled.path.unlink(missing_ok=True)
         samples_path(spooled.path).unlink(missing_ok=True)
+
+
+def place(
+    session: Session,
+    upload: Upload,
+    machine: Machine,
+    axis: Axis | None,
+    ingested: Ingested,
+    samples_key: str | None,
+) -> list[int]:
+    """Write what parsing produced for ``upload`` (flushed, and its content already named):
+    kind, summary, status, parsed rows and jobs, and one more upload per further machine
+    axis of a trace. Returns the ids of those further uploads."""
+    by_name = {a.name: a for a in machine.axes}
+    if ingested.axes:
+        axis = by_name[ingested.axes[0]]
+    upload.axis_id = axis.id if axis else None
+    upload.kind = ingested.kind
+    upload.summary = ingested.summary
+    upload.status = "queued" if ingested.jobs else "stored"
+    upload.error = None
+    session.flush()
+    ingested.persist(session, upload.id, samples_key, upload.content_key)
+    session.add_all(
+        Job(upload_id=upload.id, kind=k, args=ingested.job_args.get(k, {})) for k in ingested.jobs
+    )
+    more = []
+    for name in ingested.axes[1:]:
+        part = Upload(
+            machine_id=upload.machine_id,
+            axis_id=by_name[name].id,
+            source_upload_id=upload.id,
+            original_filename=upload.original_filename,
+            kind=upload.kind,
+            size_bytes=upload.size_bytes,
+            # unique per row: the file's hash names the upload that holds the file
+            sha256=hashlib.sha256(f"{upload.sha256}/{name}".encode()).hexdigest(),
+            direction=upload.direction,
+            feed_m_s=upload.feed_m_s,
+            recorded_at=upload.recorded_at,
+            is_demo=upload.is_demo,
+            label=upload.label,
+            options=upload.options,
+            summary=upload.summary,
+            status=upload.status,
+        )
+        session.add(part)
+        session.flush()
+        session.add_all(Job(upload_id=part.id, kind=k) for k in ingested.jobs)
+        more.append(part.id)
+    return more
+
+
+def _check_file(spooled: SpooledFile) -> str:
+    """The file's kind; refuse a file name or content no parser can take."""
+    if any(not ch.isprintable() for ch in spooled.filename):
+        raise UploadError(
+            422, "the file name contains control characters (e.g. NUL); rename the file", "file"
+        )
+    if spooled.size == 0:
+        raise UploadError(422, "the uploaded file is empty", "file")
+    kind = sniff_kind(spooled.head)
+    if kind is None and (reason := refusal_reason(spooled.head)) is not None:
+        raise UploadError(415, reason, "file")
+    if kind is None:
+        raise UploadError(
+            415,
+            "file content is not a supported format; expected one of: " + ", ".join(KINDS.values()),
+            "file",
+        )
+    return kind
+
+
+def _earlier(session: Session, scoped: str | None, sha256: str) -> Upload | None:
+    """The upload a retry (same key) or the same content names; a reused key with other
+    content is refused."""
+    if scoped is not None:
+        by_key = session.scalar(
+            select(Upload).join(IdempotencyKey).where(IdempotencyKey.key == scoped)
+        )
+        if by_key is not None and by_key.sha256 != sha256:
+            raise UploadError(
+                409,
+                f"this Idempotency-Key was used for other content (upload {by_key.id}); "
+                "use a new key for a new file",
+                "Idempotency-Key",
+            )
+        if by_key is not None:
+            return by_key
+    return session.scalar(select(Upload).where(Upload.sha256 == sha256))
+
+
+def differences(upload: Upload, meta: UploadMeta) -> dict[str, list[Any]]:
+    """What the metadata sent with the same content changes: field -> [stored, sent].
+    A field not sent changes nothing."""
+    stored_axis = upload.axis.name if upload.axis is not None else None
+    sent: dict[str, tuple[Any, Any]] = {
+        "axis": (stored_axis, meta.axis),
+        "direction": (upload.direction, meta.direction),
+        "feed_mm_min": (_mm_min(upload.feed_m_s), _mm_min(meta.feed_m_s)),
+        "recorded_at": (_iso(upload.recorded_at), _iso(meta.recorded_at)),
+        "label": (upload.label or None, meta.label or None),
+    }
+    stored_options = upload.options or {}
+    for key, value in meta.options.items():
+        sent[key] = (stored_options.get(key), value)
+    return {k: [old, new] for k, (old, new) in sent.items() if new is not None and new != old}
+
+
+def changes_of(meta: UploadMeta) -> dict[str, Any]:
+    """The metadata sent, as the fields of an edit (PATCH) would carry them."""
+    out: dict[str, Any] = {
+        "axis": meta.axis,
+        "direction": meta.direction,
+        "feed_mm_min": _mm_min(meta.feed_m_s),
+        "recorded_at": meta.recorded_at,
+        "label": meta.label or None,
+        **meta.options,
+    }
+    return {k: v for k, v in out.items() if v is not None}
+
+
+def _check_same_content(earlier: Upload, meta: UploadMeta) -> dict[str, list[Any]]:
+    """What the new metadata changes of an earlier upload of the same content; refuse
+    (409) what cannot simply be applied: another machine, or a change to an upload that
+    did not fail (the client is offered the update instead)."""
+    if earlier.machine.name != meta.machine:
+        raise UploadError(
+            409,
+            f"the same content was stored before as upload {earlier.id} of machine "
+            f"{earlier.machine.name!r}, not {meta.machine!r}; delete it first to store it again",
+            "machine",
+            {"upload_id": earlier.id},
+        )
+    differs = differences(earlier, meta)
+    if differs and earlier.status != "failed":
+        what = ", ".join(f"{k} {old!r} -> {new!r}" for k, (old, new) in differs.items())
+        raise UploadError(
+            409,
+            f"the same content was stored before as upload {earlier.id} with other "
+            f"metadata ({what}): update that upload (PATCH /api/v1/uploads/{earlier.id} "
+            "with these values) instead of storing it twice",
+            None,
+            {"upload_id": earlier.id, "differs": differs},
+        )
+    return differs
+
+
+def _same_content(
+    db: Database, earlier: int, differs: dict[str, list[Any]], meta: UploadMeta, scoped: str | None
+) -> Stored:
+    if scoped is not None:
+        with db.write() as session:
+            _remember_key(session, scoped, earlier)
+    if differs:  # a failed upload sent again with new metadata: to be corrected with it
+        return Stored(earlier, created=False, correction=changes_of(meta))
+    return Stored(earlier, created=False)
+
+
+def _mm_min(feed_m_s: float | None) -> float | None:
+    return None if feed_m_s is None else round(feed_m_s / MM_PER_MIN, 6)
+
+
+def _iso(when: datetime | None) -> str | None:
+    return None if when is None else when.astimezone(UTC).isoformat()
 
 
 IDEMPOTENCY_KEY = re.compile(r"[A-Za-z0-9._:-]{8,128}")
@@ -202,12 +372,12 @@ def check_idempotency_key(key: str | None) -> str | None:
     return key
 
 
-def upload_for_key(db: Database, key: str | None) -> int | None:
-    """The upload an earlier request with this key stored, if any."""
+def scoped_key(key: str | None, owner: str) -> str | None:
+    """The stored form of a client's key: scoped to the token or user that sent it, so one
+    client's key can never name another's upload."""
     if key is None:
         return None
-    with db.read() as session:
-        return session.scalar(select(IdempotencyKey.upload_id).where(IdempotencyKey.key == key))
+    return hashlib.sha256(f"{owner}\x00{key}".encode()).hexdigest()
 
 
 def _remember_key(session: Session, key: str | None, upload_id: int) -> None:
@@ -223,7 +393,7 @@ def store_bytes(
     meta: UploadMeta,
     *,
     chunk_bytes: int,
-) -> tuple[int, bool]:
+) -> Stored:
     """Store content generated in-process (demo data) through the same path as an upload."""
     spool_dir.mkdir(parents=True, exist_ok=True)
     path = spool_dir / (secrets.token_hex(16) + SPOOL_SUFFIX)
@@ -295,7 +465,7 @@ def _blobs(session: Session) -> BlobStore:
     return store
 
 
-def _resolve_axis(session: Session, meta: UploadMeta) -> tuple[Machine, Axis | None, AxisInfo]:
+def resolve_axis(session: Session, meta: UploadMeta) -> tuple[Machine, Axis | None, AxisInfo]:
     machine = session.scalar(select(Machine).where(Machine.name == meta.machine))
     if machine is None:
         known = ", ".join(session.scalars(select(Machine.name).order_by(Machine.name))) or "none"
@@ -304,6 +474,7 @@ def _resolve_axis(session: Session, meta: UploadMeta) -> tuple[Machine, Axis | N
         upload_axis=meta.axis,
         rotary=frozenset(a.name for a in machine.axes if a.kind == "rotary"),
         known=frozenset(a.name for a in machine.axes),
+        machine=machine.name,
     )
     if meta.axis is None:
         return machine, None, info

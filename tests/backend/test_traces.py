@@ -145,7 +145,19 @@ def test_csv_trace_with_units_is_parsed(client: httpx.Client) -> None:
         f"{ti:.3f};{xi * 1e3:.6f};{xi * 1e3 - 0.01:.6f}" for ti, xi in zip(t, x, strict=True)
     )
     content = ("time;x_set;x_act\n" + rows + "\n").encode()
-    response = post_trace(client, content, "trace.csv", units="time=s,x_set=mm,x_act=mm", axis="X")
+    # Names that say nothing of what the columns are: refused, naming them and the syntax,
+    # before anything is stored (it used to be stored and then fail: a dead end).
+    unnamed = post_trace(client, content, "trace.csv", units="time=s,x_set=mm,x_act=mm", axis="X")
+    assert unnamed.status_code == 422
+    assert "x_set, x_act" in unnamed.json()["detail"] and "columns=" in unnamed.json()["detail"]
+    response = post_trace(
+        client,
+        content,
+        "trace.csv",
+        units="time=s",
+        columns="position_setpoint=x_set:mm,position_actual=x_act:mm",
+        axis="X",
+    )
     assert response.status_code == 201, response.text
     upload = client.get(f"/api/v1/uploads/{response.json()['id']}").json()
     assert upload["kind"] == "csv_trace"

@@ -95,10 +95,19 @@ def test_identical_content_is_deduplicated(client: httpx.Client, server: Server)
     first = post(client, content, filename="a.wav")
     assert first.status_code == 201
     before = db_counts(server)
-    again = post(client, content, filename="renamed.wav", axis="Y2")
+    again = post(client, content, filename="renamed.wav")  # the name is not metadata
     assert again.status_code == 200
     assert again.json()["id"] == first.json()["id"]
     assert again.json()["kind"] == "wav"
+    assert db_counts(server) == before
+    # Other metadata with the same content: an offer to update the earlier upload, which
+    # is kept as it was (not silently, as before, the old metadata kept for the new).
+    other = post(client, content, filename="a.wav", axis="Y2")
+    assert other.status_code == 409
+    body = other.json()
+    assert body["upload_id"] == first.json()["id"]
+    assert body["differs"]["axis"][1] == "Y2"
+    assert f"PATCH /api/v1/uploads/{body['upload_id']}" in body["detail"]
     assert db_counts(server) == before
 
 

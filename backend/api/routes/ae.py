@@ -10,6 +10,7 @@ from fastapi import APIRouter, HTTPException, Query
 from sqlalchemy import select
 from sqlalchemy.orm import defer
 
+from backend import units
 from backend.api.deps import ReadSessionDep, RowId
 from backend.models import AERecordRow, Upload
 from backend.services import ae_features, ae_waveform
@@ -118,10 +119,11 @@ def ae_position(
         and axis.travel_max is not None
         and not axis.travel_min <= x0_m <= axis.travel_max
     ):
+        fmt = units.position_text(axis.kind)
         raise HTTPException(
             422,
-            f"x0_m = {x0_m:g} m lies outside the travel of axis {axis.name} "
-            f"({axis.travel_min:g} .. {axis.travel_max:g} m)",
+            f"x0_m = {x0_m:g} m ({fmt(x0_m)}) lies outside the travel of axis {axis.name} "
+            f"({fmt(axis.travel_min)} ... {fmt(axis.travel_max)})",
         )
     with np.load(io.BytesIO(result.data), allow_pickle=False) as npz:
         if f"{record}.t" not in npz.files:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
-from datetime import UTC, datetime
+from datetime import datetime
 from typing import Annotated, Any
 from urllib.parse import quote
 
@@ -11,7 +11,7 @@ from fastapi import APIRouter, Depends, HTTPException, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, StreamingResponse
 from pydantic import BaseModel, Field
-from sqlalchemy import func, select, update
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session, joinedload
 
 from backend.api.admission import UploadSlots
@@ -19,6 +19,7 @@ from backend.api.auth import RequireEngineer, RequireViewer, require_uploader
 from backend.api.deps import DatabaseDep, ReadSessionDep, RowId, RowIdField, SettingsDep
 from backend.api.schemas import (
     JobOut,
+    RefusalOut,
     SignalOut,
     TraceOut,
     TraceSignalOut,
@@ -27,9 +28,10 @@ from backend.api.schemas import (
     UploadOut,
 )
 from backend.db import Database
+from backend.ingest.errors import IngestError
 from backend.jobs import runner
 from backend.models import Axis, Job, Machine, ParameterSet, Signal, Upload
-from backend.services import comparison, downsample, models, signals
+from backend.services import audit, comparison, downsample, models, signals, upload_changes
 from backend.services import uploads as service
 from backend.settings import Settings
 from backend.storage.spool import spool_multipart
@@ -53,6 +55,22 @@ _MULTIPART_DOC: dict[str, Any] = {
                         "feed_mm_min": {"type": "number", "example": 10000},
                         "recorded_at": {"type": "string", "format": "date-time"},
                         "label": {"type": "string"},
+                        "axis_map": {
+                            "type": "string",
+                            "description": "file axis to machine axis",
+                            "example": "7=C",
+                        },
+                        "columns": {
+                            "type": "string",
+                            "description": "CSV: KIND[@AXIS]=COLUMN[:UNIT],...",
+                            "example": "position_setpoint=X1_CommandPosition:mm",
+                        },
+                        "units": {"type": "string", "example": "X1_ActualPosition=mm"},
+                        "time_column": {"type": "string"},
+                        "sample_period_s": {"type": "number", "example": 0.1},
+                        "content": {"type": "string", "enum": ["trace", "ae"]},
+                        "sample_rate_hz": {"type": "number"},
+                        "threshold_v": {"type": "number"},
                     },
                 }
             }
@@ -70,11 +88,14 @@ _MULTIPART_DOC: dict[str, Any] = {
     responses={200: {"model": UploadCreated, "description": "same content stored before"}},
 )
 async def create_upload(request: Request, db: DatabaseDep, settings: SettingsDep) -> JSONResponse:
-    """Store a file. 201 when new; 200 with the earlier id when the same content exists
-    or when the ``Idempotency-Key`` header repeats an earlier request's (a retry)."""
+    """Store a file. 201 when new; 200 with the earlier id when the same content and
+    metadata exist, or the ``Idempotency-Key`` header repeats an earlier request of the
+    same client with the same content (a retry). The same content with other metadata is
+    a 409 naming the earlier upload and what differs (``upload_id``, ``differs``: update
+    it with PATCH), unless the earlier upload failed: then it is corrected with the new
+    metadata (200, ``updated``). A file that cannot be processed as sent is refused (4xx
+    with the remedy) and recorded for its axis (``GET /uploads/refusals``)."""
     key = service.check_idempotency_key(request.headers.get("idempotency-key"))
-    if (earlier := service.upload_for_key(db, key)) is not None:
-        return _created_response(db, earlier, created=False)
     _refuse_when_jobs_pile_up(db, settings)
     slots: UploadSlots = request.app.state.upload_slots
     async with slots.admit(_content_length(request)):
@@ -111,36 +132,75 @@ async def _receive(
         max_bytes=settings.max_upload_bytes,
         idle_timeout_s=settings.upload_idle_timeout_s,
     )
+    principal = request.state.principal
+    meta: service.UploadMeta | None = None
     try:
         if spooled.file is None:
             raise service.UploadError(422, "multipart part 'file' is required", "file")
         meta = service.parse_meta(spooled.fields)
-        principal = request.state.principal
         if not principal.may_upload_to(meta.machine):
             raise service.UploadError(
                 403, f"this token may not upload to machine {meta.machine!r}", "machine"
             )
-        upload_id, created = await run_in_threadpool(
+        stored = await run_in_threadpool(
             service.store,
             db,
             spooled.file,
             meta,
             chunk_bytes=settings.blob_chunk_bytes,
-            fields=spooled.fields,
             idempotency_key=key,
+            owner=f"{principal.kind}:{principal.name}",
         )
+        if stored.correction is not None:
+            await run_in_threadpool(
+                upload_changes.edit,
+                db,
+                stored.upload_id,
+                stored.correction,
+                actor=principal.name,
+                spool_dir=settings.spool_dir,
+            )
+    except (service.UploadError, IngestError) as exc:
+        if meta is not None and exc.status_code in REFUSALS_RECORDED:
+            await run_in_threadpool(
+                audit.record_refusal,
+                db,
+                actor=principal.name,
+                machine=meta.machine,
+                axis=meta.axis,
+                filename=spooled.file.filename if spooled.file else "",
+                status_code=exc.status_code,
+                message=exc.message,
+                field=exc.field,
+            )
+        raise
     finally:
         spooled.discard()
-    if created:
+    if stored.created or stored.correction is not None:
         request.app.state.runner.wake()
-    return _created_response(db, upload_id, created=created)
+    return _created_response(
+        db, stored.upload_id, created=stored.created, updated=stored.correction is not None
+    )
 
 
-def _created_response(db: Database, upload_id: RowId, *, created: bool) -> JSONResponse:
+# Refusals of the file itself are shown beside its axis; a 409 is an offer, not a refusal.
+REFUSALS_RECORDED = frozenset({413, 415, 422})
+
+
+def _created_response(
+    db: Database, upload_id: RowId, *, created: bool, updated: bool = False
+) -> JSONResponse:
     with db.read() as session:
         upload = session.get_one(Upload, upload_id)
+        parts = session.scalars(select(Upload.id).where(Upload.source_upload_id == upload_id))
         body = UploadCreated(
-            id=upload.id, kind=upload.kind, sha256=upload.sha256, status=upload.status
+            id=upload.id,
+            kind=upload.kind,
+            sha256=upload.sha256,
+            status=upload.status,
+            updated=updated,
+            axes=list((upload.summary or {}).get("axes") or []),
+            parts=list(parts),
         )
     return JSONResponse(body.model_dump(), status_code=201 if created else 200)
 
@@ -163,6 +223,17 @@ def list_uploads(
     return [UploadOut.of(u) for u in session.scalars(query)]
 
 
+@router.get("/refusals", response_model=list[RefusalOut], dependencies=[RequireViewer])
+def list_refusals(
+    session: ReadSessionDep,
+    machine: str | None = None,
+    axis: str | None = None,
+    limit: Annotated[int, Query(ge=1, le=1000)] = 50,
+) -> list[RefusalOut]:
+    """Uploads that were refused (nothing stored), newest first, with the reason."""
+    return [RefusalOut.model_validate(r) for r in audit.refusals(session, machine, axis, limit)]
+
+
 @router.get("/{upload_id}", response_model=UploadDetail, dependencies=[RequireViewer])
 def get_upload(upload_id: RowId, session: ReadSessionDep) -> UploadDetail:
     """An upload with its processing jobs (status, progress, error) and parsed signals."""
@@ -171,7 +242,7 @@ def get_upload(upload_id: RowId, session: ReadSessionDep) -> UploadDetail:
     return UploadDetail(
         **UploadOut.of(upload).model_dump(),
         jobs=[JobOut.of(j) for j in jobs],
-        signals=[_signal_out(r) for r in signals.signal_rows(session, upload_id)],
+        signals=[_signal_out(r) for r in signals.signal_rows(session, _holder(upload))],
     )
 
 
@@ -200,8 +271,7 @@ def get_trace(
 ) -> TraceOut:
     """Trace signals in SI, min/max-downsampled to at most ``max_points`` per signal
     within ``[t_min, t_max]`` (s) — re-fetch with a narrower window to zoom."""
-    _get(session, upload_id)
-    rows = signals.signal_rows(session, upload_id)
+    rows = signals.signal_rows(session, _holder(_get(session, upload_id)))
     if not rows:
         raise HTTPException(404, f"upload {upload_id} has no parsed trace signals")
     wanted = [s.strip() for s in signals_.split(",")] if signals_ else [r.signal_id for r in rows]
@@ -234,10 +304,11 @@ def download_upload(upload_id: RowId, db: DatabaseDep) -> StreamingResponse:
         if upload is None:
             raise HTTPException(404, f"upload {upload_id} not found")
         name, size = upload.original_filename or f"upload-{upload_id}", upload.size_bytes
+        holder = _holder(upload)
 
     def chunks() -> Iterator[bytes]:
         with db.read() as session:
-            yield from service.iter_content(session, upload_id)
+            yield from service.iter_content(session, holder)
 
     return StreamingResponse(
         chunks(),
@@ -256,6 +327,11 @@ def _get(session: Session, upload_id: RowId) -> Upload:
     if upload is None:
         raise HTTPException(404, f"upload {upload_id} not found")
     return upload
+
+
+def _holder(upload: Upload) -> int:
+    """The upload that holds the file and its signals (itself, or the one it was made from)."""
+    return upload.source_upload_id or upload.id
 
 
 def _signal_out(row: Signal) -> SignalOut:
@@ -352,45 +428,52 @@ def compare_now(upload_id: RowId, body: CompareIn, session: ReadSessionDep) -> d
 
 
 class UploadEdit(BaseModel):
+    """The upload form's fields, each optional; ``null`` or ``""`` clears one."""
+
     axis: str | None = None
-    direction: str | None = Field(None, pattern=r"^[+-]$")
+    axis_map: str | None = Field(None, max_length=512, examples=["7=C"])
+    direction: str | None = Field(None, pattern=r"^[+-]?$")
     feed_mm_min: float | None = Field(None, gt=0, le=service.MAX_FEED_MM_MIN)
+    units: str | None = Field(None, max_length=2048)
+    columns: str | None = Field(
+        None, max_length=2048, examples=["position_setpoint=X1_CommandPosition:mm"]
+    )
+    time_column: str | None = Field(None, max_length=256)
+    sample_period_s: float | None = Field(None, gt=0)
+    sample_rate_hz: float | None = Field(None, gt=0)
+    threshold_v: float | None = Field(None, gt=0)
     recorded_at: datetime | None = None
     label: str | None = Field(None, max_length=128)
 
 
 @router.patch("/{upload_id}", response_model=UploadDetail, dependencies=[RequireEngineer])
 def edit_upload(
-    upload_id: RowId, body: UploadEdit, request: Request, db: DatabaseDep
+    upload_id: RowId, body: UploadEdit, request: Request, db: DatabaseDep, settings: SettingsDep
 ) -> UploadDetail:
-    """Correct an upload's metadata; its processing runs again with the new values."""
-    changes = body.model_dump(exclude_unset=True)
-    with db.write() as session:
-        upload = _get(session, upload_id)
-        if "axis" in changes:
-            found = next((a for a in upload.machine.axes if a.name == changes["axis"]), None)
-            if found is None:
-                known = ", ".join(a.name for a in upload.machine.axes)
-                raise HTTPException(422, f"axis: unknown axis {changes['axis']!r} (known: {known})")
-            upload.axis_id = found.id
-        if "direction" in changes:
-            upload.direction = changes["direction"]
-        if "feed_mm_min" in changes:
-            feed = changes["feed_mm_min"]
-            upload.feed_m_s = None if feed is None else feed * service.MM_PER_MIN
-        if "recorded_at" in changes:
-            when = changes["recorded_at"]
-            upload.recorded_at = when if when is None or when.tzinfo else when.replace(tzinfo=UTC)
-        if "label" in changes:
-            upload.label = changes["label"] or ""
-        kinds = session.scalars(select(Job.kind).where(Job.upload_id == upload_id)).all()
-        session.execute(
-            update(Job)
-            .where(Job.upload_id == upload_id, Job.kind.in_(("compare", "ae_features")))
-            .values(status="queued", error=None, progress=0.0, message="metadata edited")
-        )
-        if {"compare", "ae_features"} & set(kinds):
-            upload.status, upload.error = "queued", None
+    """Correct an upload's metadata; it is processed again with the new values (the file
+    read again when they change how it is read: axis, axis map, units, columns ...). 422
+    when the new values cannot be processed, and nothing changes then."""
+    upload_changes.edit(
+        db,
+        upload_id,
+        body.model_dump(exclude_unset=True),
+        actor=request.state.principal.name,
+        spool_dir=settings.spool_dir,
+    )
     request.app.state.runner.wake()
     with db.read() as session:
         return get_upload(upload_id, session)
+
+
+class Deleted(BaseModel):
+    deleted: list[int]
+    message: str
+
+
+@router.delete("/{upload_id}", response_model=Deleted, dependencies=[RequireEngineer])
+def remove_upload(upload_id: RowId, request: Request, db: DatabaseDep) -> Deleted:
+    """Delete an upload with its signals, records and results, and the uploads made from
+    the same file; recorded in the audit log. The same file can be uploaded again."""
+    ids = upload_changes.delete_upload(db, upload_id, actor=request.state.principal.name)
+    also = f" and {', '.join(map(str, ids[1:]))} (the other axes of its file)" if ids[1:] else ""
+    return Deleted(deleted=ids, message=f"deleted upload {upload_id}{also}")

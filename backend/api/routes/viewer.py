@@ -200,7 +200,7 @@ def load_trace(body: TraceLoad, db: DatabaseDep, viewer: ViewerDep) -> dict[str,
             raise HTTPException(404, f"upload {body.upload_id} not found")
         axis_hint = upload.axis.name if upload.axis is not None else None
         label = f"upload {upload.id}: {upload.original_filename}"
-        sigs = signals.load_signals(session, body.upload_id)
+        sigs = signals.load_signals(session, upload.source_upload_id or upload.id)
     if not sigs:
         raise HTTPException(404, f"upload {body.upload_id} has no parsed trace signals")
     try:
