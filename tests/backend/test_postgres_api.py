@@ -17,9 +17,10 @@ from sqlalchemy import create_engine, text
 
 from tests.backend import test_ae_api, test_auth, test_health_api, test_traces, test_uploads
 from tests.backend.agent_support import cli_token
-from tests.backend.test_ae_api import tiepie  # noqa: F401  (module fixtures, used here)
+from tests.backend.test_ae_api import tiepie, wait_done  # noqa: F401  (module fixtures)
 from tests.backend.test_health_api import z_history  # noqa: F401
 from tests.backend.test_traces import sample_upload  # noqa: F401
+from tests.backend.test_upload_corrections import machine, post, remove, sinumerik  # noqa: F401
 from tests.conftest import Server
 
 # Tests that need a server of their own (a strict login limit, the loopback viewer) or the
@@ -107,3 +108,24 @@ def test_uploader_token_from_the_cli_on_postgresql(server: Server) -> None:
     )
     # An uploader token may not read the list; what matters is that it is known (not 401).
     assert response.status_code in (200, 403), response.text
+
+
+def test_correct_and_delete_on_postgresql(machine: httpx.Client, server: Server) -> None:  # noqa: F811
+    """The file re-read from ``upload_chunks`` rows for a correction; the rows go with it."""
+    created = post(machine, sinumerik(7, seed=11), "pg-correct.xml", axis="X")
+    assert created.status_code == 201, created.text
+    upload_id = created.json()["id"]
+    wait_done(machine, upload_id)
+    fixed = machine.patch(f"/api/v1/uploads/{upload_id}", json={"axis": "C", "axis_map": "7=C"})
+    assert fixed.status_code == 200, fixed.text
+    after = wait_done(machine, upload_id)
+    assert after["axis"] == "C" and {s["axis"] for s in after["signals"]} == {"C"}
+    remove(machine, upload_id)
+    engine = create_engine(server.database_url or "")
+    with engine.connect() as conn:
+        for table in ("upload_chunks", "signals", "jobs"):
+            left = conn.execute(
+                text(f"SELECT count(*) FROM {table} WHERE upload_id = :u"), {"u": upload_id}
+            ).scalar_one()
+            assert left == 0, table
+    engine.dispose()
