@@ -84,11 +84,16 @@ services:
       AXISWATCH_LOG_FORMAT: json
       AXISWATCH_METRICS_TOKEN: ${AXISWATCH_METRICS_TOKEN:-}
       AXISWATCH_DEMO: ${AXISWATCH_DEMO:-false}
-      # Trust X-Forwarded-Proto/-For from the proxy (cookies get Secure behind TLS). Safe
-      # here: this port is reachable only on the compose network, never published.
-      FORWARDED_ALLOW_IPS: "*"
+      # X-Forwarded-Proto/-For are believed from the proxy alone (cookies get Secure behind
+      # TLS; the login rate limit counts the real client): its fixed address on plant-edge.
+      AXISWATCH_TRUSTED_PROXIES: ${AXISWATCH_PROXY_IP:-172.30.250.2}
+      # The names users type for this server (nginx passes their Host on); others get 400,
+      # which stops DNS-rebinding pages. Default: a plant-DNS short name, chosen as the
+      # likeliest; set e.g. AXISWATCH_ALLOWED_HOSTS=axiswatch.plant.example,axiswatch
+      AXISWATCH_ALLOWED_HOSTS: ${AXISWATCH_ALLOWED_HOSTS:-axiswatch}
     expose:
       - "8000"
+    networks: [default, plant-edge]
     volumes:
       - axiswatch-plant-data:/data
     depends_on:
@@ -140,6 +145,10 @@ services:
     ports:
       - "80:80"
       - "443:443"
+    # Only on plant-edge, at the one address plant-app trusts for X-Forwarded-For.
+    networks:
+      plant-edge:
+        ipv4_address: ${AXISWATCH_PROXY_IP:-172.30.250.2}
     volumes:
       - ./backend/deploy/nginx.conf:/etc/nginx/nginx.conf:ro
       # fullchain.pem + privkey.pem (README "Plant deployment")
@@ -155,6 +164,17 @@ services:
       interval: 30s
       timeout: 5s
       retries: 3
+
+networks:
+  # proxy <-> plant-app only, on a fixed subnet so the proxy's address is known in advance
+  # (plant-app starts first, so it cannot look the proxy's name up; uvicorn takes addresses
+  # only). Chosen: a /29 in 172.30/16, which Docker hands out by itself only after thirteen
+  # other networks and plant LANs rarely use; AXISWATCH_EDGE_SUBNET with AXISWATCH_PROXY_IP
+  # (an address inside it) move it.
+  plant-edge:
+    ipam:
+      config:
+        - subnet: ${AXISWATCH_EDGE_SUBNET:-172.30.250.0/29}
 
 volumes:
   axiswatch-data:

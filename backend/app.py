@@ -11,11 +11,13 @@ from fastapi.staticfiles import StaticFiles
 
 from backend import __version__, demo, migrations
 from backend.api import errors, security_headers
-from backend.api.admission import UploadSlots
+from backend.api.admission import BodyPace, UploadSlots
 from backend.api.auth import RequireViewer
+from backend.api.hosts import AllowedHosts
 from backend.api.routes import (
     ae,
     alarms,
+    audit,
     auth,
     axes,
     axis_health,
@@ -99,7 +101,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     errors.install(app)
 
     app.state.login_limiter = RateLimiter(settings.login_rate_per_minute, window_s=60.0)
+    # Inside the security headers' BaseHTTPMiddleware, whose task group would wrap the 408
+    # that BodyPace raises from receive() in an ExceptionGroup.
+    app.add_middleware(
+        BodyPace,
+        min_rate_bytes_s=settings.upload_min_rate_bytes_s,
+        window_s=settings.upload_rate_window_s,
+        deadline_s=settings.upload_deadline_s,
+    )
     security_headers.install(app)
+    app.add_middleware(AllowedHosts, hosts=settings.allowed_host_list)  # before any work
     # Added last, so outermost: the request id covers every other middleware's responses.
     app.add_middleware(RequestMiddleware, access_log=settings.log_format == "json")
 
@@ -109,7 +120,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     api.include_router(auth.router)
     api.include_router(uploads.router)
     # Everything else needs a viewer at least; mutating routes ask for more themselves.
-    for module in (machines, jobs, axes, simulate, ae, axis_health, alarms, viewer_routes):
+    for module in (machines, jobs, axes, simulate, ae, axis_health, alarms, viewer_routes, audit):
         api.include_router(module.router, dependencies=[RequireViewer])
     app.include_router(api)
     app.include_router(operations.router)

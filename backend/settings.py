@@ -5,13 +5,15 @@ One pydantic-settings class; :func:`get_settings` builds it when asked, never at
 
 from __future__ import annotations
 
+import ipaddress
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 MiB = 1024 * 1024
+LOOPBACK_HOSTS = ("localhost", "127.0.0.1", "::1")
 
 
 class Settings(BaseSettings):
@@ -53,6 +55,17 @@ class Settings(BaseSettings):
     max_queued_jobs: int = Field(5000, ge=1)
     # A client that sends nothing for this long is cut off (408): slow-client protection.
     upload_idle_timeout_s: float = Field(60.0, gt=0)
+    # Slow senders (backend/api/admission.py BodyPace): a request body must bring at least
+    # upload_min_rate_bytes_s on average over every upload_rate_window_s the server waits
+    # for it, and be whole upload_deadline_s after its first byte was read, or it is cut off
+    # (408) and its upload slot freed. Chosen: 8 KiB/s is 64 kbit/s, a tenth of a congested
+    # plant Wi-Fi or VPN link (~1 Mbit/s), yet 16 slots held at that rate cost an attacker
+    # 128 KiB/s where a trickle cost 16 B/s; a 10 s window outlasts TCP's retransmission
+    # back-off after a lost packet (1 s, 2 s, 4 s), so a lossy link is not a cut-off; 30 min
+    # lets the largest body (max_upload_bytes, 2 GiB) arrive at 1.2 MB/s (10 Mbit/s Ethernet).
+    upload_min_rate_bytes_s: int = Field(8 * 1024, ge=0)
+    upload_rate_window_s: float = Field(10.0, gt=0)
+    upload_deadline_s: float = Field(1800.0, gt=0)
     # The 3D view: viser binds 127.0.0.1 on this port (0: the OS picks a free one; the port it
     # really got is logged) and the app proxies its websocket at /viser.
     viewer_enabled: bool = True
@@ -67,6 +80,16 @@ class Settings(BaseSettings):
     lockout_minutes: float = Field(15.0, gt=0)
     # Read-only viewer for requests from 127.0.0.1 without a login (the README's first look).
     local_viewer: bool = False
+    # Reverse proxies whose X-Forwarded-For/-Proto are believed (comma-separated IPs or
+    # CIDRs, e.g. "172.30.250.2"). Empty (chosen): no proxy headers at all, because anyone
+    # who can reach the port could otherwise pick the client address the login rate limit
+    # counts by (uvicorn's own default trusts 127.0.0.1, i.e. every local process).
+    trusted_proxies: str = ""
+    # Host header names accepted (comma-separated; "*.example.org" for subdomains, "*" for
+    # any). Empty (chosen): the bind address only. localhost, 127.0.0.1 and ::1 are always
+    # accepted: a DNS-rebinding page sends its own domain name, never a loopback name, and
+    # container healthchecks and the 3D view's proxy use them (backend/api/hosts.py).
+    allowed_hosts: str = ""
 
     # Plant deployments: a message queue (redis://host:6379/0 or amqp://user:pw@host/vhost)
     # and `axiswatch worker` processes instead of the in-process runner; needs PostgreSQL.
@@ -76,6 +99,20 @@ class Settings(BaseSettings):
     metrics_token: str | None = None
     # "json": one JSON object per log line, with the request id (the plant profile sets it).
     log_format: Literal["text", "json"] = "text"
+
+    @field_validator("trusted_proxies")
+    @classmethod
+    def _addresses_only(cls, value: str) -> str:
+        # uvicorn would take a misspelt entry as a literal that never matches: say so here.
+        for item in _split(value):
+            try:
+                ipaddress.ip_network(item, strict=False)
+            except ValueError:
+                raise ValueError(
+                    f"AXISWATCH_TRUSTED_PROXIES: {item!r} is not an IP address or CIDR network "
+                    "(host names are not resolved)"
+                ) from None
+        return value
 
     @model_validator(mode="after")
     def _refuse_unsafe_outside_development(self) -> Settings:
@@ -102,8 +139,23 @@ class Settings(BaseSettings):
         return f"sqlite:///{(self.data_dir / 'axiswatch.db').resolve()}"
 
     @property
+    def trusted_proxy_list(self) -> list[str]:
+        return _split(self.trusted_proxies)
+
+    @property
+    def allowed_host_list(self) -> list[str]:
+        """Host names requests may carry: the configured ones (default: the bind address)
+        and the loopback names."""
+        configured = _split(self.allowed_hosts) or [self.host]
+        return list(dict.fromkeys([*(h.lower() for h in configured), *LOOPBACK_HOSTS]))
+
+    @property
     def spool_dir(self) -> Path:
         return self.data_dir / "spool"
+
+
+def _split(value: str) -> list[str]:
+    return [item.strip() for item in value.split(",") if item.strip()]
 
 
 def get_settings(**overrides: object) -> Settings:

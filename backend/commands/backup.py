@@ -19,14 +19,17 @@ so a crash leaves no half-written backup that looks whole.
 
 Restore refuses a non-empty data directory unless ``--force``, and a data directory a
 server holds; checks the snapshot and every blob file against the manifest's SHA-256s while
-copying them back, puts the snapshot in place (removing any old ``-wal``/``-shm``, which
-SQLite would otherwise replay onto the restored file), removes blob files the restored
-database does not name, and runs :func:`verify`.
+copying them back (a copy that does not match never replaces a file), runs :func:`verify`
+on the copied snapshot, and only then puts it in place (removing any old ``-wal``/``-shm``,
+which SQLite would otherwise replay onto the restored file) and removes blob files the
+restored database does not name. A restore that fails before that leaves the data
+directory as it was: what it added is removed, and a data directory it created is gone.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import hashlib
 import json
 import os
@@ -202,24 +205,45 @@ def restore(
             f"{snapshot} has sha256 {digest}, the manifest says {manifest.get('sha256')}"
         )
     expected = _blob_list(src, manifest)
+    existed = data_dir.exists()
+    kept = set(data_dir.iterdir()) if existed else set()
     try:  # a running server would write on while its files are replaced
         lock = single_writer.claim(data_dir)
     except single_writer.DataDirBusyError as exc:
         raise BackupError(str(exc)) from None
+    added: list[Path] = []  # what this restore made inside folders that were there before
     try:
-        # The blob files first: a file the old database names is either kept or replaced
-        # by the same bytes (content is keyed by its SHA-256, samples by a random token),
-        # so until the database is swapped the old data dir stays whole.
+        # Everything is checked before the database is swapped, and until then the old data
+        # dir stays whole: a blob file the old database names is either kept or replaced by
+        # the same bytes (content is keyed by its SHA-256, samples by a random token; a copy
+        # replaces a file only once its hash matches the list), and a failure removes what
+        # the restore added (a half-restored data dir would look like data).
         store = BlobStore(data_dir / BLOBS)
-        copied = _copy_blobs(BlobStore(src / BLOBS), store, list(expected), out, "restore")
+        copied = _copy_blobs(
+            BlobStore(src / BLOBS), store, list(expected), out, "restore", expected, added
+        )
         if wrong := [k for k, h in copied.items() if h != expected[k]]:
             raise BackupError(
                 f"{len(wrong)} blob file(s) of the backup do not match {BLOB_LIST}: "
                 + ", ".join(wrong[:10])
             )
         tmp = db_path.with_name(db_path.name + ".restore-tmp")
+        added.append(tmp)
         shutil.copyfile(snapshot, tmp)
         fsync_file(tmp)
+        report = verify(tmp, out=out)  # beside the blob files, as it will be used
+        report["schema_revision_backup"] = manifest.get("schema_revision")
+        if report["uploads"] != manifest.get("uploads"):
+            raise BackupError(
+                f"the backup holds {report['uploads']} uploads, the manifest says "
+                f"{manifest.get('uploads')}"
+            )
+    except BaseException:
+        lock.close()
+        _remove_added(data_dir, existed, kept, added)
+        _say(out, f"restore: failed; {data_dir} is left as it was")
+        raise
+    try:
         for stale in (Path(f"{db_path}-wal"), Path(f"{db_path}-shm"), Path(f"{db_path}-journal")):
             stale.unlink(missing_ok=True)
         os.replace(tmp, db_path)
@@ -229,13 +253,25 @@ def restore(
             _say(out, f"restore: removed {removed} blob file(s) of the replaced data")
     finally:
         lock.close()
-    report = verify(db_path, out=out)
-    report["schema_revision_backup"] = manifest.get("schema_revision")
-    if report["uploads"] != manifest.get("uploads"):
-        raise BackupError(
-            f"restored {report['uploads']} uploads, the manifest says {manifest.get('uploads')}"
-        )
     return report
+
+
+def _remove_added(data_dir: Path, existed: bool, kept: set[Path], added: list[Path]) -> None:
+    """Undo a failed restore: the data dir as it was (gone again if it was not there)."""
+    if not existed:
+        shutil.rmtree(data_dir, ignore_errors=True)
+        return
+    for path in reversed(added):  # files before the folders they are in
+        with contextlib.suppress(OSError):  # a folder that is not empty stays
+            if path.is_dir():
+                path.rmdir()
+            else:
+                path.unlink(missing_ok=True)
+    for entry in set(data_dir.iterdir()) - kept:  # e.g. the lock file, a new blobs/
+        if entry.is_dir():
+            shutil.rmtree(entry, ignore_errors=True)
+        else:
+            entry.unlink(missing_ok=True)
 
 
 def verify(db_path: Path, *, out: TextIO | None = None) -> dict[str, object]:
@@ -351,22 +387,39 @@ def _named_blobs(con: sqlite3.Connection) -> list[str]:
 
 
 def _copy_blobs(
-    src: BlobStore, dest: BlobStore, keys: list[str], out: TextIO | None, what: str
+    src: BlobStore,
+    dest: BlobStore,
+    keys: list[str],
+    out: TextIO | None,
+    what: str,
+    expected: dict[str, str] | None = None,
+    added: list[Path] | None = None,
 ) -> dict[str, str]:
-    """Copy the files of ``keys`` durably; returns each key's SHA-256 (hex) as copied."""
+    """Copy the files of ``keys`` durably; returns each key's SHA-256 (hex) as copied.
+
+    With ``expected`` (key -> SHA-256) a copy that does not match is not put in place; the
+    files and folders made are appended to ``added``.
+    """
     hashes: dict[str, str] = {}
     dirs: set[Path] = set()
     copied_bytes = 0
     progress = _Progress(out)
+    made = added if added is not None else []
     for n, key in enumerate(keys, 1):
         try:
             source = src.path(key)
         except ValueError as exc:
             raise BackupError(str(exc)) from None
         target = dest.path(key)
+        missing = [d for d in (target.parent, *target.parent.parents) if not d.exists()]
         target.parent.mkdir(parents=True, exist_ok=True)
+        made.extend(reversed(missing))
+        if not target.exists():
+            made.append(target)
         try:
-            hashes[key], size = _copy_file(source, target)
+            hashes[key], size = _copy_file(
+                source, target, None if expected is None else expected[key]
+            )
         except FileNotFoundError:
             raise BackupError(f"blob file {source} is missing") from None
         copied_bytes += size
@@ -382,18 +435,28 @@ def _copy_blobs(
     return hashes
 
 
-def _copy_file(src: Path, dest: Path) -> tuple[str, int]:
-    """Copy ``src`` to ``dest`` via a temporary name, fsync'd; returns (SHA-256, size)."""
+def _copy_file(src: Path, dest: Path, expected: str | None = None) -> tuple[str, int]:
+    """Copy ``src`` to ``dest`` via a temporary name, fsync'd; returns (SHA-256, size).
+
+    With ``expected`` a copy of another SHA-256 is dropped and ``dest`` left as it was.
+    """
     tmp = dest.with_name(dest.name + ".tmp")
     digest, size = hashlib.sha256(), 0
-    with src.open("rb") as fin, tmp.open("wb") as fout:
-        while chunk := fin.read(1 << 20):
-            digest.update(chunk)
-            fout.write(chunk)
-            size += len(chunk)
-        fout.flush()
-        os.fsync(fout.fileno())
-    os.replace(tmp, dest)
+    try:
+        with src.open("rb") as fin, tmp.open("wb") as fout:
+            while chunk := fin.read(1 << 20):
+                digest.update(chunk)
+                fout.write(chunk)
+                size += len(chunk)
+            fout.flush()
+            os.fsync(fout.fileno())
+        if expected is not None and digest.hexdigest() != expected:
+            tmp.unlink()
+        else:
+            os.replace(tmp, dest)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     return digest.hexdigest(), size
 
 

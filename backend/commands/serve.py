@@ -4,8 +4,13 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from backend.settings import Settings
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -69,6 +74,10 @@ def run(args: argparse.Namespace) -> int:
     # 3D viewer keeps its scene in this process.
     # On SIGTERM: stop accepting, let requests finish (30 s), then the job runner finishes its
     # job or leaves it 'processing', which the next start re-queues.
+    if "FORWARDED_ALLOW_IPS" in os.environ:
+        logging.getLogger("axiswatch").warning(
+            "FORWARDED_ALLOW_IPS is ignored; name the reverse proxies in AXISWATCH_TRUSTED_PROXIES"
+        )
     uvicorn.run(
         app,
         host=settings.host,
@@ -77,5 +86,18 @@ def run(args: argparse.Namespace) -> int:
         log_level="info",
         timeout_graceful_shutdown=30,
         timeout_keep_alive=15,
+        **proxy_options(settings),
     )
     return 0
+
+
+def proxy_options(settings: Settings) -> dict[str, Any]:
+    """uvicorn's proxy-header options: believe X-Forwarded-For/-Proto only from
+    ``AXISWATCH_TRUSTED_PROXIES``, and not at all when it is empty.
+
+    uvicorn would otherwise trust 127.0.0.1 (or ``FORWARDED_ALLOW_IPS``): any local
+    process, or a proxy that passes a client's own header on, could then name the client
+    address the login rate limit counts by.
+    """
+    trusted = settings.trusted_proxy_list
+    return {"proxy_headers": bool(trusted), "forwarded_allow_ips": trusted or []}

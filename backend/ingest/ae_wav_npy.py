@@ -9,6 +9,7 @@ record per column; the sample rate must come with the upload. Pickled objects ar
 from __future__ import annotations
 
 import pathlib
+import struct
 
 import numpy as np
 import soundfile
@@ -30,7 +31,60 @@ def read(
     return _read_npy(path, sample_rate_hz) if kind == "npy" else _read_wav(path)
 
 
+# chosen: real WAV files carry a handful of chunks (fmt, fact, LIST, bext, ...) before the
+# data; walking millions of empty 8-byte chunks would only cost time.
+MAX_WAV_CHUNKS = 1000
+UNKNOWN_LENGTH = 0xFFFF_FFFF  # what a writer to a pipe leaves when it cannot seek back
+
+
+def check_wav_data_size(path: pathlib.Path) -> None:
+    """Refuse a RIFF/RF64 WAV whose ``data`` chunk declares more bytes than the file holds.
+
+    libsndfile reads such a file without complaint (the frames that are there), so a
+    truncated capture would pass as a shorter one. Other layouts are left to libsndfile.
+
+    Raises
+    ------
+    IngestError
+        422 naming the declared and the present size.
+    """
+    size = path.stat().st_size
+    with path.open("rb") as f:
+        head = f.read(12)
+        if len(head) < 12 or head[:4] not in (b"RIFF", b"RF64") or head[8:] != b"WAVE":
+            return
+        pos, ds64_data = 12, None
+        for _ in range(MAX_WAV_CHUNKS):
+            f.seek(pos)
+            header = f.read(8)
+            if len(header) < 8:
+                return  # no data chunk: libsndfile says so
+            chunk_id, chunk_size = struct.unpack("<4sI", header)
+            if chunk_id == b"ds64" and chunk_size >= 16:  # RF64: the 64-bit sizes
+                _, ds64_data = struct.unpack("<QQ", f.read(16))
+            if chunk_id == b"data":
+                declared = chunk_size
+                if head[:4] == b"RF64" and chunk_size == UNKNOWN_LENGTH and ds64_data is not None:
+                    declared = ds64_data
+                holds = size - pos - 8
+                if declared > holds:
+                    hint = (
+                        " (the placeholder of a writer that could not seek back: rewrite the "
+                        "file with its real length)"
+                        if declared == UNKNOWN_LENGTH
+                        else " (truncated?)"
+                    )
+                    raise IngestError(
+                        f"WAV data chunk declares {declared} bytes but the file holds {holds}"
+                        + hint
+                    )
+                return
+            pos += 8 + chunk_size + (chunk_size & 1)  # chunks are padded to even sizes
+    raise IngestError(f"WAV file with more than {MAX_WAV_CHUNKS} chunks before its data")
+
+
 def _read_wav(path: pathlib.Path) -> AECapture:
+    check_wav_data_size(path)
     try:
         info = soundfile.info(str(path))
         data, fs = soundfile.read(str(path), dtype="float64", always_2d=True)

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import BinaryIO
 
 from python_multipart.multipart import MultipartParser, parse_options_header
+from starlette.exceptions import HTTPException
 
 from backend.ingest.sniff import HEAD_BYTES
 
@@ -245,7 +246,7 @@ async def spool_multipart(
             if collector.pending_bytes >= FLUSH_BYTES:
                 await asyncio.to_thread(collector.flush)
         parser.finalize()
-    except SpoolError:
+    except (SpoolError, HTTPException):  # HTTPException: from receive(), e.g. a 408 (BodyPace)
         collector.close()
         collector.result.discard()
         raise

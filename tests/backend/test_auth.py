@@ -117,15 +117,17 @@ def test_lockout_after_repeated_bad_logins(server: Server) -> None:
         httpx.post(server.url + "/api/v1/auth/login", json=bad).status_code for _ in range(5)
     ]
     assert statuses == [401] * 5
+    # Locked: even the right password is refused, and alike an unknown name (issue 14).
     locked = httpx.post(
         server.url + "/api/v1/auth/login", json={"username": "mallory", "password": PASSWORD}
     )
-    assert locked.status_code == 423 and "locked" in locked.json()["detail"]
+    assert locked.status_code == 401 and "locked" in locked.json()["detail"]
     nobody = httpx.post(
         server.url + "/api/v1/auth/login", json={"username": "nobody", "password": PASSWORD}
     )
     assert nobody.status_code == 401
-    assert nobody.json()["detail"] == "invalid username or password"
+    assert nobody.json()["detail"].startswith("invalid username or password")
+    assert locked.json() == nobody.json()
 
 
 def test_security_headers(server: Server) -> None:

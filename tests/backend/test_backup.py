@@ -298,8 +298,7 @@ def test_restore_verification_finds_an_upload_whose_content_changed(
     capsys.readouterr()
     assert main(["restore", str(bk), "--data-dir", str(tmp_path / "new")]) == 1
     assert f"upload {upload_id} (" in capsys.readouterr().err
-    with pytest.raises(BackupError, match=f"upload {upload_id} .*sha256 mismatch"):
-        verify(tmp_path / "new" / "axiswatch.db")  # what restore put in place stays failing
+    assert not (tmp_path / "new").exists()  # verified before it is put in place: nothing is
 
 
 def test_uploads_stored_as_chunks_before_the_blob_store_verify_too(

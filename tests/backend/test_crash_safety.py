@@ -45,6 +45,7 @@ import pytest
 
 from backend.agent.client import read_token
 from backend.demo_traces import simulated_trace_xml
+from backend.services.uploads import scoped_key
 from tests.backend.agent_support import make_token_file, npy_bytes
 from tests.backend.stored import stored_content
 from tests.conftest import Server, start_server
@@ -295,8 +296,15 @@ class Harness:
                 if upload_id is not None and row[0] != upload_id:
                     self.report.corrupt.append(f"{when}: {key} id {row[0]}, answered {upload_id}")
                 if upload_id is not None:
+                    # stored scoped to the client, the token known by its name or prefix
+                    (owner,) = con.execute(
+                        "SELECT coalesce(nullif(name, ''), prefix) FROM api_tokens "
+                        "WHERE prefix = ?",
+                        (self.token[:10],),
+                    ).fetchone()
+                    scoped = scoped_key(key, f"token:{owner}")
                     mapped = con.execute(
-                        "SELECT upload_id FROM idempotency_keys WHERE key = ?", (key,)
+                        "SELECT upload_id FROM idempotency_keys WHERE key = ?", (scoped,)
                     ).fetchone()
                     if mapped is None or mapped[0] != row[0]:
                         self.report.key_failures.append(f"{when}: {key} -> {mapped}")

@@ -98,7 +98,10 @@ def test_liveness_and_readiness(server: Server) -> None:
 def remote(tmp_path: Path) -> Iterator[TestClient]:
     """An app whose clients are not loopback (TestClient's client host is "testclient")."""
     settings = get_settings(
-        data_dir=tmp_path / "data", viewer_enabled=False, metrics_token="s3cret-token"
+        data_dir=tmp_path / "data",
+        viewer_enabled=False,
+        metrics_token="s3cret-token",
+        allowed_hosts="testserver",  # TestClient's Host header
     )
     with TestClient(create_app(settings)) as client:
         yield client
@@ -112,7 +115,9 @@ def test_metrics_need_the_token_off_loopback(remote: TestClient) -> None:
 
 
 def test_metrics_refused_off_loopback_without_a_token(tmp_path: Path) -> None:
-    settings = get_settings(data_dir=tmp_path / "data", viewer_enabled=False)
+    settings = get_settings(
+        data_dir=tmp_path / "data", viewer_enabled=False, allowed_hosts="testserver"
+    )
     with TestClient(create_app(settings)) as client:
         assert client.get("/metrics", headers={"Authorization": "Bearer "}).status_code == 404
 

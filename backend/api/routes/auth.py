@@ -41,15 +41,12 @@ def login(body: LoginIn, request: Request, db: DatabaseDep, settings: SettingsDe
     with db.write() as session:
         user = session.scalar(select(User).where(User.username == body.username))
         now = utcnow()
-        if user is not None and user.locked_until is not None and user.locked_until > now:
-            raise HTTPException(
-                423,
-                f"account locked after repeated failed logins until "
-                f"{user.locked_until.isoformat(timespec='seconds')}",
-            )
+        # Every refusal looks alike (401, one message, one Argon2 verification): a locked
+        # account answered 423 at once, which told an outsider the name exists.
+        locked = user is not None and user.locked_until is not None and user.locked_until > now
         ok = passwords.verify_password(user.password_hash if user else None, body.password)
-        if user is None or not ok or user.disabled:
-            if user is not None:
+        if user is None or locked or not ok or user.disabled:
+            if user is not None and not locked:
                 user.failed_logins += 1
                 if user.failed_logins >= settings.login_max_failures:
                     user.locked_until = now + timedelta(minutes=settings.lockout_minutes)
@@ -62,7 +59,11 @@ def login(body: LoginIn, request: Request, db: DatabaseDep, settings: SettingsDe
             cookie, csrf = credentials.new_session(session, user, absolute=absolute)
             name, role = user.username, user.role
     if failed:  # committed above: the failure count survives the 401
-        raise HTTPException(401, GENERIC)
+        raise HTTPException(
+            401,
+            f"{GENERIC} (after {settings.login_max_failures} failed logins an account is "
+            f"locked for {settings.lockout_minutes:g} min)",
+        )
     response = JSONResponse({"username": name, "role": role, "csrf_token": csrf})
     response.set_cookie(
         SESSION_COOKIE,
