@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from datetime import datetime
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 from urllib.parse import quote
 
 from fastapi import APIRouter, Depends, HTTPException, Query, Request
@@ -440,6 +440,9 @@ class UploadEdit(BaseModel):
     )
     time_column: str | None = Field(None, max_length=256)
     sample_period_s: float | None = Field(None, gt=0)
+    content: Literal["trace", "ae"] | None = Field(
+        None, description="a CSV read as a drive trace or as an AE capture"
+    )
     sample_rate_hz: float | None = Field(None, gt=0)
     threshold_v: float | None = Field(None, gt=0)
     recorded_at: datetime | None = None
