@@ -108,6 +108,33 @@ function uploadFile(formData, onProgress) {
   });
 }
 
+/** The first `bytes` of a stored upload's file: {bytes: Uint8Array, truncated} (to map its columns again). */
+async function uploadHead(id, bytes = 65536) {
+  let response;
+  try {
+    response = await fetch(`${BASE}/uploads/${id}/content`, { headers: { Range: `bytes=0-${bytes - 1}` } });
+  } catch (e) {
+    throw new ApiError(0, `the server is unreachable (${e.message})`);
+  }
+  if (!response.ok) throw new ApiError(response.status, `${response.status} ${response.statusText}`);
+  // The server may ignore Range: read no more than asked for, then stop the download.
+  const reader = response.body.getReader();
+  const parts = [];
+  let size = 0;
+  while (size < bytes) {
+    const { done, value } = await reader.read();
+    if (done) break;
+    parts.push(value);
+    size += value.length;
+  }
+  const truncated = size >= bytes;
+  reader.cancel().catch(() => null);
+  const all = new Uint8Array(size);
+  let at = 0;
+  for (const p of parts) { all.set(p, at); at += p.length; }
+  return { bytes: all.subarray(0, bytes), truncated };
+}
+
 export const api = {
   LOGIN_REQUIRED,
   /** Who is calling; keeps the session's CSRF token. 404: this server has no logins. */
@@ -141,6 +168,12 @@ export const api = {
   upload: (id) => get(`/uploads/${id}`),
   retry: (id) => post(`/uploads/${id}/retry`),
   editUpload: (id, body) => request("PATCH", `/uploads/${id}`, body),
+  /** Removes the upload (and the uploads made from its file): {deleted: [ids], message}. */
+  deleteUpload: (id) => request("DELETE", `/uploads/${id}`),
+  /** Uploads the server refused (nothing stored), newest first. */
+  refusals: ({ machine, axis, limit = 50 } = {}) => get(`/uploads/refusals${query({ machine, axis, limit })}`),
+  audit: ({ limit = 100 } = {}) => get(`/audit${query({ limit })}`),
+  uploadHead,
   uploadFile,
   trace: (id, { signals, maxPoints = 2000, tMin, tMax } = {}) =>
     get(`/uploads/${id}/trace${query({ signals: signals?.join(","), max_points: maxPoints, t_min: tMin, t_max: tMax })}`),
@@ -173,6 +206,7 @@ export const api = {
 
 export const urls = {
   uploadContent: (id) => `${BASE}/uploads/${id}/content`,
+  uploadEdit: (id) => `#/uploads?edit=${id}`,
   viser: "/viser/",
   plotly: "/vendor/plotly.min.js",
   docs: "/docs",

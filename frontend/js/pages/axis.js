@@ -1,5 +1,6 @@
 // Axis view: demand / measured / model overlays with residuals, metrics, parameter history,
-// Kv and loop settings as the machine has them.
+// Kv and loop settings as the machine has them. A failed or refused last upload, or a
+// missing reference model, is said at the top with the action that fixes it.
 import { api, optional, urls } from "../api.js";
 import { comparisonOverlay, displayUnit, parameterHistory, traceOverlay } from "../charts.js";
 import { el, errorNotice, field, notice, num, section, select, table, when } from "../dom.js";
@@ -16,8 +17,14 @@ export async function render(root, ctx) {
     return;
   }
   const axis = machine.axes.find((a) => a.name === ctx.path[1]) || machine.axes.find((a) => a.name === "Y1") || machine.axes[0];
-  const traces = (await api.uploads({ machine: machine.name, axis: axis.name, limit: 200 })).filter((u) => u.kind.includes("trace"));
+  const [uploads, refusals] = await Promise.all([
+    api.uploads({ machine: machine.name, axis: axis.name, limit: 200 }),
+    api.refusals({ machine: machine.name, axis: axis.name, limit: 5 }).catch(() => []),
+  ]);
+  const traces = uploads.filter((u) => u.kind.includes("trace"));
   const uploadId = Number(ctx.query.upload) || traces[0]?.id;
+  const shown = uploads.find((u) => u.id === uploadId);
+  const problems = el("div", { id: "axis-problems", "aria-live": "polite" }, uploadProblems(axis.name, shown, uploads[0], refusals[0]));
 
   const axisPick = select(machine.axes.map((a) => [a.name, `${a.name} — ${a.role}`]), axis.name, { id: "axis-select" });
   axisPick.addEventListener("change", () => { window.location.hash = urls.axisView(machine.name, axisPick.value); });
@@ -38,7 +45,7 @@ export async function render(root, ctx) {
     }
   } }, "Calibrate (healthy reference)") : null;
   root.append(el("div", { class: "toolbar" }, el("h2", {}, `${machine.name} ${axis.name}`), field("Axis", axisPick),
-    traces.length ? field("Trace", tracePick) : null, ...links, calibrate, calMsg));
+    traces.length ? field("Trace", tracePick) : null, ...links, calibrate, calMsg), problems);
 
   const traceChart = chart("trace-chart", `${axis.name} demand and measured signals`);
   const traceBox = el("div", {}, traceChart.node);
@@ -62,7 +69,12 @@ export async function render(root, ctx) {
     metricsBox.replaceChildren(notice("No metrics yet."));
   } else {
     tasks.push(drawTrace(uploadId, traceChart, traceBox));
-    tasks.push(drawComparison(uploadId, cmpChart, cmpBox, metricsBox));
+  }
+  if (uploadId && shown?.status === "failed") { // its processing failed: no comparison to fetch
+    cmpBox.replaceChildren(notice(`No comparison: processing upload #${uploadId} failed (see above).`));
+    metricsBox.replaceChildren(notice("No metrics yet."));
+  } else if (uploadId) {
+    tasks.push(drawComparison(uploadId, cmpChart, cmpBox, metricsBox, () => problems.append(noReferenceBanner(axis.name))));
   }
   tasks.push(drawParameters(machine.name, axis.name, historyBox, loopBox));
   await Promise.all(tasks);
@@ -85,10 +97,39 @@ async function drawTrace(id, ch, box) {
   }
 }
 
-async function drawComparison(id, ch, box, metricsBox) {
+/**
+ * The banner lines for the shown upload and the axis's newest one when they failed, and for a
+ * refusal newer than both: what happened, why, and where to fix it. null when all is well.
+ */
+function uploadProblems(axis, shown, newest, refusal) {
+  const lines = [];
+  if (refusal && (!newest || new Date(refusal.at) > new Date(newest.received_at))) {
+    lines.push(el("p", { class: "refused" }, `The last upload of ${axis} was refused (${when(refusal.at)}, ${refusal.filename || "no file name"}, ${refusal.status_code}): `,
+      el("span", { class: "why" }, refusal.message), " — nothing was stored. ", el("a", { href: "#/uploads" }, "Upload it again with the fields it names")));
+  }
+  for (const u of [shown, newest].filter((x, i, all) => x && x.status === "failed" && all.indexOf(x) === i)) {
+    lines.push(el("p", { class: "failed", "data-upload": u.id }, `Upload #${u.id} (${u.original_filename}) failed: `,
+      el("span", { class: "why" }, u.error || "no reason given"), " — ", el("a", { href: urls.uploadEdit(u.id) }, `edit or re-map upload #${u.id}`), ", then it is processed again."));
+  }
+  return lines.length ? el("div", { class: "banner", role: "status" }, ...lines) : null;
+}
+
+/** The top banner's line for a trace without reference model: the action is further down. */
+function noReferenceBanner(axis) {
+  const go = el("button", { type: "button", class: "small", onclick: () => {
+    const target = document.getElementById("no-reference");
+    target?.scrollIntoView({ block: "center" });
+    target?.querySelector("button")?.focus();
+  } }, "Identify a reference…");
+  return el("div", { class: "banner", role: "status", id: "no-reference-banner" },
+    el("p", {}, `${axis} has no reference model yet, so this trace is stored and plotted but not compared. `, go));
+}
+
+async function drawComparison(id, ch, box, metricsBox, onNoReference) {
   try {
     const cmp = await api.comparison(id, TRACE_POINTS);
     if (cmp.metrics?.status === "no_reference") {
+      onNoReference();
       box.replaceChildren(noReference(cmp.metrics));
       metricsBox.replaceChildren(notice("No metrics until the axis has a reference model."));
       return;

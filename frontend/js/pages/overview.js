@@ -1,4 +1,5 @@
-// Fleet / machine overview: every axis with health, alarms, life and RUL, last upload.
+// Fleet / machine overview: every axis with health, alarms, life and RUL, last upload (a
+// failed or refused one in plain sight, with its reason and where to fix it).
 import { api, optional, urls } from "../api.js";
 import { uploadsTimeline } from "../charts.js";
 import { demoBadge, el, formatBytes, healthBadge, num, section, when } from "../dom.js";
@@ -31,7 +32,10 @@ async function renderMachines(root, machines, uploads, alarms, driveText) {
   }
   let healthMissing = false;
   for (const m of machines) {
-    const healths = await Promise.all(m.axes.map((a) => optional(api.axisHealth(m.name, a.name)).catch(() => null)));
+    const [healths, refusals] = await Promise.all([
+      Promise.all(m.axes.map((a) => optional(api.axisHealth(m.name, a.name)).catch(() => null))),
+      api.refusals({ machine: m.name, limit: 50 }).catch(() => []),
+    ]);
     const title = el("h3", {}, `${m.name} `);
     if (m.is_demo) title.append(demoBadge());
     const rows = m.axes.map((a, i) => {
@@ -48,15 +52,38 @@ async function renderMachines(root, machines, uploads, alarms, driveText) {
         el("td", {}, active === null ? (h?.alarms ? String(h.alarms.length) : "–") : active.length ? el("a", { href: "#/alarms" }, String(active.length)) : "0"),
         el("td", {}, h?.life?.consumed_fraction != null ? `${num(100 * h.life.consumed_fraction, 3)} %` : "–"),
         el("td", {}, h?.life?.rul_h != null ? `${num(h.life.rul_h, 3)} h${h.life.rul_band_h ? ` (${num(h.life.rul_band_h[0], 2)}–${num(h.life.rul_band_h[1], 2)})` : ""}` : h?.life?.L_h != null ? el("span", { title: "basic life L_h (ISO 3408-5); no RUL trend yet" }, `L_h ${num(h.life.L_h, 3)} h`) : "–"),
-        el("td", {}, last ? el("a", { href: last.kind.includes("trace") ? urls.axisView(m.name, a.name, last.id) : urls.aeView(last.id) }, `#${last.id} ${when(last.recorded_at || last.received_at)}`) : "–"),
+        el("td", { class: "last-upload" }, lastUpload(m.name, a.name, last, newestRefusal(refusals, a.name, last))),
         el("td", {}, driveText(a)));
     });
     const table = el("table", { class: "axes", "data-machine": m.name },
       el("thead", {}, el("tr", {}, ["Axis", "Kind", "Role", "Travel", "Health", "Load factor", "Active alarms", "Life consumed", "RUL", "Last upload", "Drive"].map((h) => el("th", { scope: "col" }, h)))),
       el("tbody", {}, rows));
-    root.append(el("div", { class: "machine" }, title, el("p", { class: "muted" }, `${m.control} — ${m.description}`), el("div", { class: "scroll" }, table)));
+    const newest = uploads.find((u) => u.machine === m.name);
+    const loose = newestRefusal(refusals, null, newest);
+    root.append(el("div", { class: "machine" }, title, el("p", { class: "muted" }, `${m.control} — ${m.description}`),
+      loose ? el("p", { class: "last-refused small" }, `Last upload to ${m.name} refused (${when(loose.at)}, ${loose.filename || "no file name"}): ${loose.message} — `, el("a", { href: "#/uploads" }, "upload page")) : null,
+      el("div", { class: "scroll" }, table)));
   }
   if (healthMissing) root.append(el("p", { class: "notice muted", role: "status" }, "Health, life and RUL: no data yet for some axes (the health API answered 404)."));
+}
+
+/** The newest refusal of `axis` (null: refusals naming no axis) newer than the stored `last`. */
+function newestRefusal(refusals, axis, last) {
+  const r = refusals.find((x) => (x.axis ?? null) === axis);
+  return r && (!last || new Date(r.at) > new Date(last.received_at)) ? r : null;
+}
+
+/** The "Last upload" cell: a link to it; a failure with its reason and an edit link; a refusal. */
+function lastUpload(machine, axis, last, refusal) {
+  if (refusal) {
+    return el("span", { class: "last-refused" }, `refused: ${refusal.message}`,
+      el("span", { class: "reason muted" }, `${when(refusal.at)}, ${refusal.filename || "no file name"} — `, el("a", { href: "#/uploads" }, "upload page")));
+  }
+  if (!last) return "–";
+  const link = el("a", { href: last.kind.includes("trace") ? urls.axisView(machine, axis, last.id) : urls.aeView(last.id) }, `#${last.id} ${when(last.recorded_at || last.received_at)}`);
+  if (last.status !== "failed") return link;
+  return el("span", { class: "last-failed" }, link, " failed",
+    el("span", { class: "reason" }, last.error || "no reason given", " — ", el("a", { href: urls.uploadEdit(last.id), "aria-label": `edit upload ${last.id}` }, "edit")));
 }
 
 function renderUploads(table, uploads) {
