@@ -38,3 +38,26 @@ def test_cli_rejects_bad_settings_with_a_message() -> None:
     )
     assert result.returncode == 2
     assert "port" in result.stderr
+
+
+def test_every_frontend_file_ships_as_package_data() -> None:
+    """A non-editable install (the Docker image's) serves only what package-data names:
+    each page module must match a pattern, or the dashboard is blank there."""
+    import fnmatch
+    import tomllib
+
+    config = tomllib.loads((REPO / "pyproject.toml").read_text(encoding="utf-8"))
+    patterns = config["tool"]["setuptools"]["package-data"]["frontend"]
+    root = REPO / "frontend"
+    served = [
+        p.relative_to(root).as_posix()
+        for p in root.rglob("*")
+        if p.is_file() and p.suffix in (".js", ".css", ".html", ".svg", ".png")
+    ]
+
+    def matches(path: str, pattern: str) -> bool:  # glob: "*" never crosses a "/"
+        parts, pats = path.split("/"), pattern.split("/")
+        return len(parts) == len(pats) and all(map(fnmatch.fnmatchcase, parts, pats))
+
+    missing = [f for f in served if not any(matches(f, pat) for pat in patterns)]
+    assert served and not missing, missing
