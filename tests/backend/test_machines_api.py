@@ -228,11 +228,18 @@ def test_axes_with_uploads_or_followers_and_demo_axes_are_not_deleted(
     assert demo.status_code == 409 and "demo machine" in demo.json()["detail"]
     master = eng.delete("/api/v1/machines/DMU-T1/axes/AX1")
     assert master.status_code == 409 and "X1" in master.json()["detail"]
-    csv = b"t,x\n" + b"".join(b"%g,%g\n" % (i * 1e-3, i * 1e-3) for i in range(200))
+    csv = b"t,x,x_act\n" + b"".join(
+        b"%g,%g,%g\n" % (i * 1e-3, i * 1e-3, i * 1e-3 - 1e-4) for i in range(200)
+    )
     upload = eng.post(
         "/api/v1/uploads",
         files={"file": ("c.csv", csv, "text/csv")},
-        data={"machine": "DMU-T1", "axis": "C", "units": "t=s,x=deg"},
+        data={
+            "machine": "DMU-T1",
+            "axis": "C",
+            "units": "t=s",
+            "columns": "position_setpoint=x:deg,position_actual=x_act:deg",
+        },
     )
     assert upload.status_code == 201, upload.text
     refused = eng.delete("/api/v1/machines/DMU-T1/axes/C")
@@ -431,7 +438,7 @@ def _check_0007(url: str) -> None:
         params = conn.execute(text("SELECT parameters FROM axes WHERE name = 'U'")).scalar()
         assert params in ({}, "{}")
         version = conn.execute(text("SELECT version_num FROM alembic_version")).scalar()
-        assert version == "0007"
+        assert version == _head()
     engine.dispose()
 
 
@@ -450,3 +457,12 @@ def test_migration_0007_on_postgres() -> None:
     with postgres_database() as url:
         _fill_0006(url)
         _check_0007(url)
+
+
+def _head() -> str:
+    """The newest migration (these tests migrate through 0007 to it)."""
+    from alembic.script import ScriptDirectory
+
+    from backend.migrations import alembic_config
+
+    return str(ScriptDirectory.from_config(alembic_config()).get_current_head())

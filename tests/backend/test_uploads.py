@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import io
 import sqlite3
+import time
 import wave
 from pathlib import Path
 
@@ -91,18 +92,26 @@ def test_upload_is_stored_whole_and_its_sha256_matches(
 
 
 def test_identical_content_is_deduplicated(client: httpx.Client, server: Server) -> None:
-    content = wav_bytes(seed=7)
-    first = post(client, content, filename="a.wav")
+    content = npy_bytes(seed=90817)  # processed fine (a 48 kHz WAV fails its features)
+    first = post(client, content, filename="a.npy")
     assert first.status_code == 201
     before = db_counts(server)
-    again = post(client, content, filename="renamed.wav")  # the name is not metadata
+    again = post(client, content, filename="renamed.npy")  # the name is not metadata
     assert again.status_code == 200
     assert again.json()["id"] == first.json()["id"]
-    assert again.json()["kind"] == "wav"
+    assert again.json()["kind"] == "npy"
     assert db_counts(server) == before
     # Other metadata with the same content: an offer to update the earlier upload, which
-    # is kept as it was (not silently, as before, the old metadata kept for the new).
-    other = post(client, content, filename="a.wav", axis="Y2")
+    # is kept as it was (not silently, as before, the old metadata kept for the new). A
+    # failed earlier upload would be corrected instead: this one must have been processed.
+    deadline = time.monotonic() + 90.0
+    while (status := client.get(f"/api/v1/uploads/{first.json()['id']}").json()["status"]) in (
+        "queued",
+        "processing",
+    ) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert status == "done", status
+    other = post(client, content, filename="a.npy", axis="Y2")
     assert other.status_code == 409
     body = other.json()
     assert body["upload_id"] == first.json()["id"]

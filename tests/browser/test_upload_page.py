@@ -13,6 +13,9 @@ from tests.conftest import DATA, Server
 pytestmark = pytest.mark.browser
 
 TRACE = DATA / "sinumerik-trace" / "synthetic_Y1_trapezoid.xml"
+# A copy of its own: the same content sent earlier with other metadata (by the API tests on
+# the shared server) would be answered with the offer to update that upload instead.
+TRACE_COPY = TRACE.read_bytes() + b"\n<!-- the upload page's own copy -->\n"
 
 
 def _drop(page: Any, name: str, content: bytes, mime: str) -> None:
@@ -43,7 +46,7 @@ def test_upload_a_trace_by_drag_and_drop_then_see_it_processed(server: Server, p
     # A trace by drag and drop, and a malformed one through the file chooser (its 4xx is
     # the point, so Chromium's console line for it is expected).
     page.watch.expect_errors_from(r"/api/v1/uploads$")
-    _drop(page, TRACE.name, TRACE.read_bytes(), "text/xml")
+    _drop(page, TRACE.name, TRACE_COPY, "text/xml")
     page.locator("#file-input").set_input_files(
         files=[{"name": "broken_trace.xml", "mimeType": "text/xml", "buffer": b"<not-a-trace"}]
     )
