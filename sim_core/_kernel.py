@@ -161,6 +161,12 @@ def run(
 ) -> np.ndarray:
     """Step all axes; fill ``out[n_rec, n_axes, N_SIG]``; return ``[status, step, axis, state]``.
 
+    Record ``i`` is taken at the end of period ``(i + 1) n_dec - 1``, i.e. at ``(i + 1) T_rec``;
+    states, ``x_ref`` (interpolated linearly between position periods) and the following error
+    ``e = x_ref - x_meas`` are their values at that time; controller outputs (``u_d``, ``u_q``,
+    ``tau_ref``, ``w_ref``, ``w_meas``) and the sub-step quantities (``tau_M``, forces) are the
+    ones held over, or acting in, the step that ends there.
+
     ``x_ref, v_ref, a_ref``: setpoint per position period, shape ``(n_position_samples, n)``.
     ``tabM_*`` / ``tabL_*``: load breakpoint tables per axis ``(n, m)``: times and values of a
     motor-shaft torque (N m) and of a load force (N | N m). ``tau_exc``: extra torque setpoint
@@ -208,8 +214,6 @@ def run(
     w_r = np.zeros(n)
     tau_ff = np.zeros(n)
     tau_ref = np.zeros(n)
-    e_pos = np.zeros(n)
-    xr = np.zeros(n)
     i_d_ref = np.zeros(n)
     i_q_ref = np.zeros(n)
     u_d = np.zeros(n)
@@ -217,6 +221,7 @@ def run(
     ud_p = np.zeros(n)
     uq_p = np.zeros(n)
     x_meas = np.zeros(n)
+    x_rec = np.zeros(n)  # measured position at the record time
     # per-substep forces
     F_a = np.zeros(n)  # drive-train force on the load (axial nut force)
     F_m = np.zeros(n)  # drive-train force on the motor side (times r: torque)
@@ -244,9 +249,8 @@ def run(
                     th[a], x[a], T.r[a], En.q_M[a], En.q_L[a], En.direct[a]
                 )
             for a in range(n):
-                xr[a] = x_ref[j, a]
-                e_pos[a] = xr[a] - x_meas[Cp.pos_src[a]]
-                w_pos[a] = C.kv[a] * e_pos[a] / T.r[a]
+                e_pos = x_ref[j, a] - x_meas[Cp.pos_src[a]]
+                w_pos[a] = C.kv[a] * e_pos / T.r[a]
         # ---- speed control ----------------------------------------------------------
         if kk % Sv.n_speed == 0:
             jw = kk // Sv.n_speed
@@ -506,13 +510,23 @@ def run(
                 return status
         # ---- record (state at the end of period kk, i.e. at t + T_c) ---------------------
         if (kk + 1) % Sv.n_dec == 0 and rec < n_rec:
+            # setpoint and following error at t + T_c too, not at the last position tick (that
+            # was up to one position period earlier): on the position grid these are the
+            # values the next tick computes, between ticks the setpoint interpolated linearly
+            j = (kk + 1) // Sv.n_position
+            frac = ((kk + 1) % Sv.n_position) / Sv.n_position
+            for a in range(n):
+                x_rec[a] = _measured_position(
+                    th[a], x[a], T.r[a], En.q_M[a], En.q_L[a], En.direct[a]
+                )
             for a in range(n):
                 o = out[rec, a]
                 r = T.r[a]
-                o[SIG_X_REF] = xr[a]
+                xr_now = x_ref[j, a] + frac * (x_ref[j + 1, a] - x_ref[j, a])
+                o[SIG_X_REF] = xr_now
                 o[SIG_X_L] = x[a]
                 o[SIG_X_M] = r * th[a]
-                o[SIG_E] = e_pos[a]
+                o[SIG_E] = xr_now - x_rec[Cp.pos_src[a]]
                 o[SIG_W_M] = w[a]
                 o[SIG_V_L] = v[a]
                 o[SIG_I_D] = i_d[a]

@@ -15,6 +15,11 @@ Seed inconsistencies and how they are resolved (see the values below):
 * belt ratio: 1:1.5 in sec. 3.6.1 / Table C-8 vs i_RV = 1 in Table C-4 (catalogue default);
   1.5 is what the machine has: 50 m/min / 32 mm = 1563 rpm nut x 1.5 = 2344 rpm motor < n_N.
 * gantry travel: 1410 mm (Table C-9) vs 1502 mm measured on the machine (sec. 4.3): 1502 mm.
+* speed PI: Table C-9's Kp 5 N m s/rad, Ki 100 N m/rad are the Simulink speed block's, on a
+  PMSM block with J = 0.15 kg m^2 (Table C-8): 25 % overshoot on a speed step there. On the
+  datasheet inertias here (J_eq 0.005..0.010 kg m^2) with the 100 Hz speed filter: 32..65 %
+  rigid, 62..81 % at the load (CONFIG_LINEAR), against sec. 4.4.2's "well damped" tuning (no
+  symmetric optimum or overshoot figure is stated). Kept as printed: not a transcription error.
 """
 
 from __future__ import annotations
@@ -223,6 +228,8 @@ ENCODER_ROTARY = EncoderParams(
 CONFIG_LINEAR = AxisConfig(
     current=CurrentControlConfig(),
     speed=SpeedControlConfig(
+        # speed-step overshoot, rigid w_M / two-mass v_L: X 65/72 %, Y1 32/81 %, Z 49/62 %
+        # (test_speed_loop_presets; Y1 unfiltered 3 %, the ideal PI); see the module docstring
         K_p_w=5.0,  # N m s/rad, Table C-9
         K_i_w=100.0,  # N m/rad, Table C-9
         tau_max=17.8,  # N m, Table C-9 (= 1.52 Nm/A x 11.7 A rms, within the module rating)

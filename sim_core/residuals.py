@@ -60,7 +60,7 @@ UNITS = {
 
 # Signals the kernel computes at a controller tick and holds until the next one; they are
 # recorded at the end of a later period, so replay moves them back to the tick they belong to.
-_POSITION_RATE = ("x_ref", "e")
+# (``x_ref`` and ``e`` are recorded at their own time, like the states.)
 _SPEED_RATE = ("w_ref", "tau_ref", "w_meas")
 _CURRENT_RATE = ("u_d", "u_q")
 
@@ -103,9 +103,10 @@ def replay(
     -------
     SimulationResult
         ``.t`` is the trace's ``t``; every signal resampled onto it. ``x_ref`` is the input
-        itself; ``x_ref``/``e`` (position rate), ``w_ref``/``tau_ref``/``w_meas`` (speed
-        rate) and ``u_d``/``u_q`` are aligned to the controller tick that computed them,
-        so ``e = x_ref - x_meas`` holds at each stamp as in a SINUMERIK trace.
+        itself; ``e = x_ref - x_meas`` at each stamp as in a SINUMERIK trace (the kernel
+        records it at its own time, like the states); ``w_ref``/``tau_ref``/``w_meas``
+        (speed rate) and ``u_d``/``u_q`` are aligned to the controller tick that computed
+        them.
 
     Raises
     ------
@@ -159,10 +160,10 @@ def replay(
         raw = res.data[:, a, :]
         start = np.zeros(len(SIGNALS))  # at rest, springs relaxed, no current
         start[SIGNALS.index("x_L")] = start[SIGNALS.index("x_M")] = x0[a]
+        start[SIGNALS.index("e")] = x_ref[0] - x0[a]
         for i, name in enumerate(SIGNALS):
-            if name in _POSITION_RATE or name in _SPEED_RATE:
-                T_s = T_x if name in _POSITION_RATE else T_w
-                tick = T_s * np.floor((stamp - T_c) / T_s + 1e-9)
+            if name in _SPEED_RATE:
+                tick = T_w * np.floor((stamp - T_c) / T_w + 1e-9)
                 tick, first = np.unique(tick, return_index=True)
                 out[:, a, i] = np.interp(tau, tick, raw[first, i])
             else:

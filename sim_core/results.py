@@ -40,8 +40,10 @@ class SimulationResult:
     """Signals of one run, SI, shape ``(n,)`` per axis.
 
     ``t`` (s) and ``data[n, n_axes, n_signals]`` with the signal names of
-    ``sim_core._kernel.SIGNALS``; :meth:`signal` picks one, the properties return the first
-    axis (a single-axis run), :meth:`columns` gives display units.
+    ``sim_core._kernel.SIGNALS``, each at its ``t`` (states, setpoint and following error
+    there; controller outputs as held over the period ending there); :meth:`signal` picks
+    one, the properties return the first axis (a single-axis run), :meth:`columns` gives
+    display units.
     """
 
     t: np.ndarray = field(repr=False)
@@ -64,7 +66,7 @@ class SimulationResult:
 
     @property
     def x_ref(self) -> np.ndarray:
-        """Position setpoint, m | rad."""
+        """Position setpoint at ``t``, m | rad."""
         return self.signal("x_ref")
 
     @property
@@ -79,7 +81,8 @@ class SimulationResult:
 
     @property
     def e(self) -> np.ndarray:
-        """Following error (setpoint - measured position), m | rad."""
+        """Following error at ``t``: setpoint - measured position (the position loop's
+        scale or encoder), m | rad; ``v / kv`` at constant speed without feedforward."""
         return self.signal("e")
 
     @property

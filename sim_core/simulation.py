@@ -110,6 +110,13 @@ def simulate(
     py_func : bool
         Run the plain-Python version of the kernel (slow; for equivalence tests).
 
+    Returns
+    -------
+    SimulationResult
+        Records at ``t = T_rec, 2 T_rec, ...``; every signal at its ``t``: the states, the
+        setpoint ``x_ref`` (between position-control periods interpolated linearly) and the
+        following error ``e = x_ref - x_meas`` of the position loop's measurement.
+
     Raises
     ------
     ValueError

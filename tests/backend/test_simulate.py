@@ -52,6 +52,29 @@ def test_cli_writes_signals_with_units_and_kv_sets_the_following_error(tmp_path:
     assert np.median(col["following_error_um"][cruise]) == pytest.approx(5000, rel=0.02)
 
 
+def test_cli_csv_columns_are_aligned_in_time(tmp_path: Path) -> None:
+    # issue 15: x_ref and e were one position cycle (1 ms) behind t and x: at 10 m/min
+    # x_ref - x read 6500 um against a following error of 6666.7 um
+    out = tmp_path / "y1.csv"
+    result = cli(
+        "--axis", "Y1", "--profile", "ramp", "--to-mm", "300", "--feed-mm-min", "10000",
+        "--duration-s", "1.2", "--out", str(out),
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    header = out.read_text().splitlines()[0].split(",")
+    data = np.loadtxt(out, delimiter=",", skiprows=1)
+    col = {name: data[:, i] for i, name in enumerate(header)}
+    t, x_ref, x = col["t_s"], col["x_ref_mm"], col["x_mm"]
+    cruise = (t > 0.6) & (t < 1.2)  # 10 m/min from t = 0.01 s to 1.21 s, settled by 0.6 s
+    # the setpoint's own speed, from its column (mm/s), and Kv of the Y1 preset: 25 1/s
+    v = np.median(np.diff(x_ref[cruise]) / np.diff(t[cruise]))
+    assert v == pytest.approx(10000.0 / 60.0, rel=1e-6)
+    gap_um = (x_ref - x)[cruise] * 1e3
+    e_um = col["following_error_um"][cruise]
+    np.testing.assert_allclose(gap_um, e_um, rtol=0, atol=0.01)  # 10 nm scale, CSV digits
+    np.testing.assert_allclose(gap_um, v / 25.0 * 1e3, rtol=1e-3)  # v / Kv = 6666.7 um
+
+
 def test_cli_rejects_an_unknown_parameter_naming_it(tmp_path: Path) -> None:
     result = cli(
         "--axis", "X", "--profile", "step", "--set", "flux=3", "--out", str(tmp_path / "x.csv")

@@ -123,8 +123,8 @@ def record(
     The setpoint drives the model directly (the NC's interpolator gives the feedforward speed
     in step with the position setpoint), not through a replay of the 2 ms samples, whose
     finite-difference feedforward would lead the position setpoint by half a sample.
-    Every signal is taken at the position-controller tick that used it: ``e`` is computed at
-    the tick from the position measured there (recorded one period later by the kernel).
+    Every signal is taken at the position-controller tick ``k T_x``: record ``k - 1`` (the
+    kernel records ``e = x_ref - x_meas`` at its own time, like the states).
     """
     rng = np.random.default_rng(seed)
     base = SolverConfig()
@@ -142,7 +142,7 @@ def record(
     v_noise = 2e-6 if axis.kind == "linear" else 2e-4
     measured = {
         "x_L": q * np.round(res.x_L[k - 1] / q),
-        "e": res.e[k],  # from the quantised measurement already
+        "e": res.e[k - 1],  # from the quantised measurement already
         "v_L": res.v_L[k - 1] + rng.normal(0.0, v_noise, tau.size),
         "i_q": i_q,
     }

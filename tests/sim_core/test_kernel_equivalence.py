@@ -8,6 +8,10 @@ a weighted sum, last value, largest magnitude) and the SHA-256 of the whole ``da
 The numbers must agree to 1e-12 relative; the hash (bit-for-bit) is checked where the
 platform and library versions are the ones it was recorded on.
 
+Re-recorded for issue 15: ``x_ref`` and ``e`` are recorded at the record's time instead of
+the last position tick (with ``T_rec`` a multiple of the position period, record ``k`` now
+holds what record ``k + 1`` held); every other signal is bit-for-bit the same.
+
 Re-record (only after a deliberate change of the model, and say so in the commit):
 ``.venv/bin/python -m tests.sim_core.test_kernel_equivalence``.
 """

@@ -183,15 +183,14 @@ def _setpoint(t: np.ndarray) -> np.ndarray:
 
 def test_replay_matches_simulate_on_its_own_grid() -> None:
     # on the 1 ms position-control grid starting at 0, replay's state signals are the
-    # kernel's records (stamp k+1 <-> sample k+1) and e sits at the tick that computed it
+    # kernel's records (stamp k+1 <-> sample k+1), e among them
     ax = GEISS_AXES["X"]
     t = np.arange(0.0, 0.4 + 1e-9, 1e-3)
     x = _setpoint(t)
     r = replay(ax, t, x)
     s = simulate(ax, Sampled(t, x), 0.4, solver=SolverConfig(T_rec=1e-3))
-    for name in ("x_L", "x_M", "w_M", "i_q", "tau_M", "v_L"):
+    for name in ("x_L", "x_M", "w_M", "i_q", "tau_M", "v_L", "e"):
         np.testing.assert_allclose(r.signal(name)[1:], s.signal(name), rtol=0, atol=1e-12)
-    np.testing.assert_allclose(r.e[:-1], s.e, rtol=0, atol=1e-15)
     assert r.x_L[0] == x[0] and r.i_q[0] == 0.0
 
 
