@@ -4,8 +4,14 @@ Basic rating life ``L = a_1 (C_a / (f_w F_m))^3 10^6`` revolutions (eq. 8-2 with
 factor as ``f_w``, Table 8-3), in hours ``L_h = L / (60 n_m)`` (eq. 8-3). ``F_m`` is the
 cubic-mean axial load weighted by revolutions, ``n_m`` the mean nut speed weighted by time
 (ISO 3408-5; see :func:`mean_speed` for eq. 8-4 as printed). Consumed life adds up over the
-recorded duty by the Palmgren-Miner rule. Speeds in rpm (min^-1) as in the standard, with the
+recorded duty by the Palmgren-Miner rule, each record at the ``f_w`` valid at its own time
+(:func:`f_w_at`, :func:`fatigue_life`): a later wear class changes what the nut spends from
+then on, never what it spent before. Speeds in rpm (min^-1) as in the standard, with the
 unit in the name; forces in N, times in s.
+
+This is one of two lives. The other, the wear forecast (when the AE trend reaches the 5x
+high-wear class), is :mod:`sim_core.wear_forecast`; the two answer different questions and
+are reported side by side, never merged.
 """
 
 from __future__ import annotations
@@ -17,9 +23,12 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import stats
 
 from ._fields import non_negative, param, positive, require
+
+# Issue 16 moved the trend RUL to sim_core.wear_forecast; sim_core/__init__ still imports it
+# from here. Drop this re-export once __init__ imports it from .wear_forecast.
+from .wear_forecast import remaining_useful_life as remaining_useful_life
 
 ReliabilityTable = Literal["ISO 3408-5", "ISO 281:2007"]
 
@@ -56,6 +65,7 @@ class BallscrewParams:
     C_a: float = param("N", "basic dynamic axial load rating (ISO 3408-5)")
     lead: float = param("m", "lead h_S")
     name: str = param("-", "designation", "")
+    C_a_source: str = param("-", "where C_a comes from (data sheet, or why it was chosen)", "")
 
     def __post_init__(self) -> None:
         positive(self, "C_a", "lead")
@@ -69,6 +79,7 @@ FAR_32x32 = BallscrewParams(
     C_a=15_000.0,
     lead=0.032,  # m, size 32x32 (Table C-4)
     name="Rexroth FAR 32x32Rx3.969-3",
+    C_a_source="placeholder of catalogue order for 32 mm high-lead nuts, not a data-sheet value",
 )
 """The GEISS linear axes' driven-nut unit (Table C-4)."""
 
@@ -276,229 +287,125 @@ def accumulate_consumed(
     return np.cumsum(np.asarray(d, dtype=float))
 
 
+def f_w_at(
+    t: ArrayLike, t_class: ArrayLike, f_w_class: ArrayLike, *, before: float = 1.0
+) -> np.ndarray:
+    """The life load factor valid at each time ``t``, 1: the ``f_w`` of the newest wear-class
+    assessment at or before it (zero-order hold), ``before`` ahead of the first one.
+
+    A duty record is spent at the condition the nut was in when it ran, so a later
+    assessment never reaches back to records before it. ``before`` defaults to 1.0, the low
+    end of Table 8-3's "smooth movement without wear" (1.0-1.2): before any AE capture
+    nothing says the nut is worn.
+
+    Parameters
+    ----------
+    t
+        Times of the duty records (any unit; the same as ``t_class``).
+    t_class
+        Times of the assessments, non-decreasing.
+    f_w_class
+        f_w of each assessment, 1 (> 0; 1.0-2.5 in Table 8-3).
+    before
+        f_w of records before the first assessment, 1 (> 0).
+
+    Examples
+    --------
+    >>> f_w_at([0.5, 1.0, 2.5, 9.0], [1.0, 2.0], [1.2, 1.6]).tolist()
+    [1.0, 1.2, 1.6, 1.6]
+    """
+    tq = np.asarray(t, dtype=float)
+    tc = np.asarray(t_class, dtype=float).ravel()
+    fc = np.asarray(f_w_class, dtype=float).ravel()
+    if tc.shape != fc.shape:
+        raise ValueError(f"{tc.size} assessment times for {fc.size} f_w values")
+    if not (np.all(np.isfinite(tq)) and np.all(np.isfinite(tc))):
+        raise ValueError("times must be finite")
+    if np.any(np.diff(tc) < 0):
+        raise ValueError("t_class must be non-decreasing (oldest assessment first)")
+    if not (np.all(fc > 0) and before > 0):
+        raise ValueError("f_w values and before must be > 0")
+    if tc.size == 0:
+        return np.full(tq.shape, float(before))
+    idx = np.searchsorted(tc, tq, side="right") - 1  # last assessment with t_class <= t
+    return np.where(idx >= 0, fc[np.maximum(idx, 0)], float(before))
+
+
+@dataclass(frozen=True)
+class FatigueLife:
+    """Fatigue life (ISO 3408-5) spent over recorded duty records, each at its own ``f_w``.
+
+    ``consumed`` (1): the Palmgren-Miner sum ``D = sum_j R_j / L_j`` (1.0: the rating life
+    used up); ``cumulative`` (1): ``D`` after each record. The records as one equivalent duty:
+    ``F_m`` (N) cubic-mean load, ``f_w_m`` (1) equivalent load factor
+    ``(sum_j R_j (f_w,j F_m,j)^3 / sum_j R_j F_m,j^3)^(1/3)`` (1 when nothing carried load),
+    ``n_m_rpm`` (rpm) time-mean nut speed, ``revolutions`` (1), ``duration`` (s); ``L_h`` (h)
+    the basic life ``L(F_m, f_w_m) / (60 n_m)`` of that duty (``inf`` without load or
+    motion). ``consumed = duration / (3600 L_h)``: the recorded hours over the basic life.
+    """
+
+    consumed: float
+    cumulative: tuple[float, ...]
+    F_m: float
+    f_w_m: float
+    n_m_rpm: float
+    revolutions: float
+    duration: float
+    L_h: float
+
+
+def fatigue_life(
+    duties: Sequence[Duty], f_w: Sequence[float] | float, C_a: float, a_1: float = 1.0
+) -> FatigueLife:
+    """Consumed fatigue life and basic life of recorded duty records (eq. 8-2..8-4, Miner).
+
+    Parameters
+    ----------
+    duties
+        The recorded duty records, oldest first (:func:`duty_from_series` of each trace).
+    f_w
+        Load factor of each record at its own time (:func:`f_w_at`), or one for all, 1.
+    C_a
+        Dynamic axial load rating, N.
+    a_1
+        Reliability factor, 1 (:func:`reliability_factor`; 1.0 for 90 %).
+
+    Examples
+    --------
+    Nine records at f_w 1.0 and one at 1.6, each 1000 revolutions at 3 kN on a 15 kN nut
+    (L = 125e6 rev at f_w 1.0): ``D = (9 + 1.6^3) 1000 / 125e6``.
+
+    >>> d = Duty(F_m=3000.0, n_m_rpm=1000.0, revolutions=1000.0, duration=60.0)
+    >>> life = fatigue_life([d] * 10, [1.0] * 9 + [1.6], 15_000.0)
+    >>> round(life.consumed / 8e-6, 3), round(life.L_h)
+    (13.096, 1591)
+    """
+    if not duties:
+        raise ValueError("need at least one duty record")
+    fw = np.full(len(duties), float(f_w)) if isinstance(f_w, int | float) else np.array(f_w)
+    cumulative = accumulate_consumed(duties, fw.tolist(), C_a, a_1)
+    R = np.array([d.revolutions for d in duties])
+    F = np.array([d.F_m for d in duties])
+    T = np.array([d.duration for d in duties])
+    n_m = mean_speed([d.n_m_rpm for d in duties], T) if T.sum() > 0 else 0.0
+    F_m = cubic_mean_load(F, R) if R.sum() > 0 else 0.0
+    f_w_m = cubic_mean_load(fw * F, R) / F_m if F_m > 0 else 1.0
+    L_h = life_hours(basic_life(C_a, F_m, f_w_m, a_1), n_m) if F_m > 0 and n_m > 0 else math.inf
+    return FatigueLife(
+        consumed=float(cumulative[-1]),
+        cumulative=tuple(float(c) for c in cumulative),
+        F_m=F_m,
+        f_w_m=f_w_m,
+        n_m_rpm=n_m,
+        revolutions=float(R.sum()),
+        duration=float(T.sum()),
+        L_h=L_h,
+    )
+
+
 def remaining_life_hours(
     consumed: float, duty: Duty, C_a: float, f_w: float = 1.0, a_1: float = 1.0
 ) -> float:
     """Hours left at a given duty: ``(1 - D) L / (60 n_m)``, h (0 once ``D >= 1``)."""
     L = basic_life(C_a, duty.F_m, f_w, a_1)
     return max(0.0, 1.0 - consumed) * life_hours(L, duty.n_m_rpm)
-
-
-# -- remaining useful life: trend of a degradation indicator -------------------------------
-
-TrendModel = Literal["linear", "exponential"]
-
-
-@dataclass(frozen=True)
-class TrendFit:
-    """Least-squares trend ``g(y) = b0 + b1 (t - t_mean) + e``, ``e ~ N(0, s^2)``.
-
-    ``g`` is the identity (``model="linear"``) or ``ln`` (``"exponential"``: ``y = A e^(b1 t)``
-    with multiplicative noise). ``t`` in the caller's unit (e.g. s since an epoch), ``b1`` per
-    that unit; ``S_tt = sum (t_i - t_mean)^2``; ``aic`` of this model on the ``y`` scale.
-    """
-
-    model: TrendModel
-    b0: float
-    b1: float
-    s: float
-    n: int
-    t_mean: float
-    S_tt: float
-    t_last: float
-    aic: float
-
-
-@dataclass(frozen=True)
-class Crossing:
-    """When the trend reaches a threshold: ``t`` the fitted trend's crossing, ``lower`` and
-    ``upper`` the ends of the band at ``level`` (``inf`` when the bound never reaches it);
-    all ``None`` when there is no upward trend. Same time unit as the data."""
-
-    t: float | None
-    lower: float | None
-    upper: float | None
-    level: float
-    model: TrendModel
-
-
-def _g(y: np.ndarray, model: TrendModel) -> np.ndarray:
-    if model == "linear":
-        return y
-    if model == "exponential":
-        if np.any(y <= 0):
-            raise ValueError("the exponential model needs indicator values > 0")
-        return np.log(y)
-    raise ValueError(f"model = {model!r}: must be 'linear', 'exponential' or 'auto'")
-
-
-def _fit(t: np.ndarray, y: np.ndarray, model: TrendModel) -> TrendFit:
-    g = _g(y, model)
-    tm = float(t.mean())
-    d = t - tm
-    S_tt = float(d @ d)
-    b1 = float(d @ (g - g.mean()) / S_tt)
-    b0 = float(g.mean())
-    r = g - b0 - b1 * d
-    n = t.size
-    s = math.sqrt(float(r @ r) / (n - 2))
-    # Gaussian log-likelihood at the ML variance, on the y scale (Jacobian -sum ln y for ln)
-    s2_ml = max(float(r @ r) / n, 1e-300)
-    ll = -0.5 * n * (math.log(2 * math.pi * s2_ml) + 1.0)
-    if model == "exponential":
-        ll -= float(np.sum(np.log(y)))
-    return TrendFit(model, b0, b1, s, n, tm, S_tt, float(t.max()), 2 * 3 - 2 * ll)
-
-
-def fit_trend(t: ArrayLike, y: ArrayLike, model: TrendModel | Literal["auto"] = "auto") -> TrendFit:
-    """Fit a linear or exponential degradation trend; ``"auto"`` picks the lower AIC.
-
-    Both models have three parameters (``b0``, ``b1``, ``s``), so AIC compares their
-    likelihoods of the same ``y`` data (the exponential one with the Jacobian of ``ln``);
-    the exponential model is only a candidate when every ``y > 0``.
-
-    Parameters
-    ----------
-    t
-        Times of the records (any unit, e.g. s), at least 3 distinct.
-    y
-        Indicator values (e.g. AE load factor, 1; or a residual metric).
-    """
-    ts = np.asarray(t, dtype=float).ravel()
-    ys = np.asarray(y, dtype=float).ravel()
-    if ts.shape != ys.shape or ts.size < 3 or np.ptp(ts) == 0:
-        raise ValueError("need >= 3 (t, y) pairs of equal length over distinct times")
-    if not (np.all(np.isfinite(ts)) and np.all(np.isfinite(ys))):
-        raise ValueError("t and y must be finite")
-    if model != "auto":
-        return _fit(ts, ys, model)
-    fits = [_fit(ts, ys, "linear")]
-    if np.all(ys > 0):
-        fits.append(_fit(ts, ys, "exponential"))
-    return min(fits, key=lambda f: f.aic)
-
-
-def _g0(interval: str, n: int) -> float:
-    """Variance factor at ``d = 0``: ``1 + 1/n`` for a new record, ``1/n`` for the trend."""
-    if interval == "prediction":
-        return 1.0 + 1.0 / n
-    if interval == "confidence":
-        return 1.0 / n
-    raise ValueError(f"interval = {interval!r}: must be 'prediction' or 'confidence'")
-
-
-def _cs(fit: TrendFit, level: float) -> float:
-    """``c s``: Student-t quantile (n - 2 dof, two-sided ``level``) times the residual s."""
-    if not 0.0 < level < 1.0:
-        raise ValueError(f"level = {level!r}: must be in (0, 1)")
-    return float(stats.t.ppf(0.5 + level / 2.0, fit.n - 2)) * fit.s
-
-
-def trend_band(
-    fit: TrendFit, t: ArrayLike, level: float = 0.95, interval: str = "prediction"
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Trend and its band at times ``t``: (mean, lower, upper) on the ``y`` scale.
-
-    ``interval="prediction"``: where a new record is expected (``s^2 (1 + 1/n + d^2/S_tt)``),
-    ``"confidence"``: where the trend itself is; Student t with ``n - 2`` dof, two-sided.
-    """
-    d = np.asarray(t, dtype=float) - fit.t_mean
-    m = fit.b0 + fit.b1 * d
-    h = _cs(fit, level) * np.sqrt(_g0(interval, fit.n) + d**2 / fit.S_tt)
-    if fit.model == "exponential":
-        return np.exp(m), np.exp(m - h), np.exp(m + h)
-    return m, m - h, m + h
-
-
-def forecast_crossing(
-    fit: TrendFit, threshold: float, level: float = 0.95, interval: str = "prediction"
-) -> Crossing:
-    """Time the trend reaches ``threshold``, with the band where the threshold lies inside
-    the trend's ``level`` interval (Fieller's inverse-regression set, in closed form).
-
-    Solves ``(b0 + b1 d - y*)^2 = c^2 s^2 (g0 + d^2 / S_tt)`` for ``d = t - t_mean``. When
-    the slope is not significant at ``level`` (``b1^2 <= c^2 s^2 / S_tt``) the band has no
-    upper end (``upper = inf``); with ``b1 <= 0`` there is no crossing (all ``None``).
-    """
-    y_star = float(_g(np.array([threshold], dtype=float), fit.model)[0])
-    k2, g0 = _cs(fit, level) ** 2, _g0(interval, fit.n)
-    if fit.b1 <= 0:
-        return Crossing(None, None, None, level, fit.model)
-    e = fit.b0 - y_star
-    A = fit.b1**2 - k2 / fit.S_tt
-    B = 2.0 * fit.b1 * e
-    C = e * e - k2 * g0
-    t_cross = fit.t_mean - e / fit.b1
-    disc = B * B - 4.0 * A * C
-    if A > 0:
-        r = math.sqrt(max(disc, 0.0))
-        lo, hi = sorted(((-B - r) / (2 * A), (-B + r) / (2 * A)))
-        return Crossing(t_cross, fit.t_mean + lo, fit.t_mean + hi, level, fit.model)
-    # not significant: the upper bound (slope b1 + c s / sqrt(S_tt) > 0) still rises through
-    # the threshold; the lower bound may never reach it
-    lower = -math.inf
-    if disc >= 0 and A < 0:  # band = (-inf, r1] u [r2, inf): the future part starts at r2
-        lower = fit.t_mean + (-B - math.sqrt(disc)) / (2 * A)
-    return Crossing(t_cross, lower, math.inf, level, fit.model)
-
-
-@dataclass(frozen=True)
-class RULForecast:
-    """Remaining useful life from a trend: ``rul``, ``rul_lower``, ``rul_upper`` time from
-    ``t_now`` to the crossing and its band ends (0 if already past; ``inf`` if never; ``None``
-    with no upward trend), plus the ``fit`` and ``crossing`` behind them."""
-
-    rul: float | None
-    rul_lower: float | None
-    rul_upper: float | None
-    t_now: float
-    fit: TrendFit
-    crossing: Crossing
-
-
-def remaining_useful_life(
-    t: ArrayLike,
-    y: ArrayLike,
-    threshold: float,
-    *,
-    t_now: float | None = None,
-    model: TrendModel | Literal["auto"] = "auto",
-    level: float = 0.95,
-    interval: str = "prediction",
-) -> RULForecast:
-    """Fit the indicator's trend and forecast when it crosses ``threshold`` (e.g. 5x).
-
-    ``t_now`` defaults to the last record's time. RUL values are in the unit of ``t``.
-
-    Parameters
-    ----------
-    t
-        Record times, e.g. s since the epoch (at least 3 distinct).
-    y
-        Degradation indicator per record (e.g. AE load factor, 1).
-    threshold
-        Level whose crossing ends the useful life (e.g. 5.0, high wear), unit of ``y``.
-    t_now
-        Time the RUL is counted from, unit of ``t``.
-    model
-        "linear", "exponential" or "auto" (lower AIC, :func:`fit_trend`).
-    level
-        Two-sided probability of the band, 1.
-    interval
-        "prediction" (where records will be) or "confidence" (where the trend is).
-
-    Examples
-    --------
-    >>> days = [0.0, 10.0, 20.0, 30.0, 40.0]
-    >>> f = remaining_useful_life(days, [1.0, 1.5, 2.1, 2.4, 3.0], 5.0, model="linear")
-    >>> round(f.rul, 1), f.rul_lower < f.rul < f.rul_upper
-    (41.2, True)
-    """
-    fit = fit_trend(t, y, model)
-    cr = forecast_crossing(fit, threshold, level, interval)
-    now = fit.t_last if t_now is None else float(t_now)
-
-    def left(x: float | None) -> float | None:
-        return None if x is None else max(0.0, x - now)
-
-    return RULForecast(left(cr.t), left(cr.lower), left(cr.upper), now, fit, cr)

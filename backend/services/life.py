@@ -1,22 +1,136 @@
-"""Ballscrew life of an axis: the recorded duty (from the model's axial nut force and speed
-over each uploaded trace), the AE load factor f_w, consumed life and the RUL forecast."""
+"""The two lives of an axis, side by side and never merged (issue 15).
+
+- Fatigue life (ISO 3408-5, :mod:`sim_core.life`): the basic life ``L_h`` and the share of
+  it the recorded duty has used. The duty of each uploaded trace (the model's axial nut force
+  and nut speed over its replay) is spent at the life load factor ``f_w`` of the AE class
+  valid at that record's time, so a later class change never rewrites the past.
+- Wear forecast (:mod:`sim_core.wear_forecast`): when the trend of the AE load factor of the
+  captures reaches the 5x high-wear class, counted from the request time; "overdue" when the
+  forecast crossing is already past.
+"""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
-from typing import Any
+from enum import StrEnum
+from typing import Any, Literal
 
 import numpy as np
+from pydantic import BaseModel, Field
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from backend.models import Result, Upload
-from sim_core import life
+from backend.models import Axis, Result, Upload
+from sim_core import life, wear_forecast
+from sim_core.health import THRESHOLDS
 from sim_core.results import SimulationResult
 
 DUTY = "duty"
-HIGH_WEAR = 5.0  # Table 8-3: the load factor whose crossing ends the useful life
+HIGH_WEAR = THRESHOLDS[-1]  # 5x baseline: "movement with high wear" (Table 8-3)
+LEVEL = 0.95  # chosen: the two-sided probability of the forecast band, as the alarms' 95 %
+# chosen: the band of where the next captures will lie (wider than the trend's own)
+INTERVAL: Literal["prediction", "confidence"] = "prediction"
+F_W_BEFORE_AE = 1.0  # Table 8-3 "smooth, no wear" low end: before any AE class (f_w_at)
+HISTORY = 20  # newest duty records listed in the payload, each with its own f_w
+
+
+class FatigueStatus(StrEnum):
+    OK = "ok"
+    NO_DUTY = "no_duty"  # no replayed trace of this axis yet
+    NOT_APPLICABLE = "not_applicable"  # a rotary axis: no ballscrew nut
+
+
+class ForecastStatus(StrEnum):
+    AHEAD = "ahead"  # the forecast crossing lies after now
+    OVERDUE = "overdue"  # the forecast crossing is already past
+    NO_UPWARD_TREND = "no_upward_trend"  # the load factor does not rise: no crossing
+    TOO_FEW_CAPTURES = "too_few_captures"  # fewer than 3 assessed captures at distinct times
+
+
+class DutyRecordOut(BaseModel):
+    """One duty record (a replayed trace) and what it spent, at the f_w of its own time."""
+
+    upload_id: int
+    start: datetime = Field(description="when the trace was recorded (else received)")
+    duration_s: float = Field(description="traced time, s")
+    F_m_N: float = Field(description="cubic-mean axial nut force, N")
+    n_m_rpm: float = Field(description="time-mean nut speed, rpm")
+    revolutions: float = Field(description="nut revolutions")
+    f_w: float = Field(description="life load factor valid at the record's end (Table 8-3)")
+    f_w_band: tuple[float, float] = Field(description="f_w at the 95 % ends of the load factor")
+    f_w_from: datetime | None = Field(
+        description="time of the AE capture whose class gave f_w; null: none yet, f_w = 1.0"
+    )
+    consumed_fraction: float = Field(description="share of the rating life this record used")
+
+
+class FatigueLifeOut(BaseModel):
+    """Fatigue life (ISO 3408-5, eq. 8-2..8-4) spent over the recorded duty."""
+
+    status: FatigueStatus
+    basis: str = Field(description="what the numbers rest on, in words")
+    standard: Literal["ISO 3408-5"] = "ISO 3408-5"
+    nut: str | None = Field(description="the ballscrew nut; null on a rotary axis")
+    C_a_N: float | None = Field(description="dynamic axial load rating, N")
+    C_a_source: str | None = Field(description="where C_a comes from")
+    a_1: float = Field(description="reliability factor (1.0: 90 % reliability, eq. 8-1)")
+    records: int = Field(description="duty records (replayed traces)")
+    records_before_first_class: int = Field(
+        description="of them, recorded before any AE class: counted at f_w = 1.0"
+    )
+    recorded_hours: float | None = Field(description="traced time of all records, h")
+    first_record: datetime | None
+    last_record: datetime | None
+    F_m_N: float | None = Field(description="cubic-mean axial load over all records, N")
+    n_m_rpm: float | None = Field(description="time-mean nut speed over all records, rpm")
+    f_w_m: float | None = Field(description="equivalent f_w of the records (each at its own)")
+    f_w_now: float = Field(description="f_w of the newest AE class: what new duty is spent at")
+    L_h: float | None = Field(
+        description="basic life of the recorded duty, h (L / 60 n_m, eq. 8-3); null: no load"
+    )
+    L_h_band: tuple[float | None, float | None] | None = Field(
+        description="L_h at the high and low ends of each record's f_w band, h"
+    )
+    consumed_fraction: float | None = Field(description="Miner sum of the records, 1 (1: used)")
+    consumed_band: tuple[float, float] | None = Field(
+        description="consumed_fraction at the low and high ends of each record's f_w band"
+    )
+    history: list[DutyRecordOut] = Field(description=f"the newest {HISTORY} records")
+
+
+class WearForecastOut(BaseModel):
+    """Wear forecast: the AE load-factor trend to the 5x class, counted from ``now``."""
+
+    status: ForecastStatus
+    basis: str = Field(description="what the numbers rest on, in words")
+    threshold: float = Field(description="load factor whose crossing ends the useful life")
+    captures: int = Field(description="assessed AE captures in the trend (spikes excluded)")
+    first_capture: datetime | None
+    last_capture: datetime | None
+    model: Literal["linear", "exponential"] | None = Field(description="trend chosen by AIC")
+    level: float = Field(description="two-sided probability of the band")
+    interval: Literal["prediction", "confidence"]
+    now: datetime = Field(description="the time the RUL is counted from (the request)")
+    rul_h: float | None = Field(description="hours from now to the crossing; 0 when overdue")
+    rul_band_h: tuple[float, float | None] | None = Field(
+        description="band of rul_h, h; upper null: no upper end (the rise is not significant)"
+    )
+    crossing_date: datetime | None = Field(description="when the trend reaches the threshold")
+    crossing_band: tuple[datetime | None, datetime | None] | None = Field(
+        description="band of the crossing date; null: open on that side"
+    )
+    overdue: bool = Field(description="the forecast crossing is already past")
+    overdue_h: float | None = Field(description="hours since the forecast crossing")
+
+
+class LifeOut(BaseModel):
+    """The two named lives of an axis (the ``life`` part of ``GET .../health``)."""
+
+    fatigue: FatigueLifeOut
+    wear_forecast: WearForecastOut
 
 
 def duty_payload(result: SimulationResult, lead: float) -> dict[str, Any]:
@@ -32,63 +146,225 @@ def duty_payload(result: SimulationResult, lead: float) -> dict[str, Any]:
     }
 
 
-def summary(
-    session: Session, axis_id: int, evaluations: list[dict[str, Any]], f_w: float
-) -> dict[str, Any]:
-    """Consumed life over the recorded duties and the RUL from the load-factor trend."""
+@dataclass(frozen=True)
+class DutyRecord:
+    """A stored duty with the upload it came from and when it was recorded."""
+
+    upload_id: int
+    start: datetime
+    duty: life.Duty
+
+    @property
+    def end(self) -> datetime:
+        return self.start + timedelta(seconds=self.duty.duration)
+
+
+def duty_records(session: Session, axis_id: int) -> list[DutyRecord]:
+    """The axis's stored duty records, oldest first."""
     rows = session.execute(
         select(Upload.id, Upload.recorded_at, Upload.received_at, Result.payload)
         .join(Result, Result.upload_id == Upload.id)
         .where(Upload.axis_id == axis_id, Result.kind == DUTY)
     ).all()
+    out = []
+    for r in rows:
+        p = r.payload
+        if not all(isinstance(p.get(k), int | float) for k in ("F_m_N", "n_m_rpm")):
+            continue
+        duty = life.Duty(p["F_m_N"], p["n_m_rpm"], p["revolutions"], p["duration_s"])
+        out.append(DutyRecord(r.id, _utc(r.recorded_at or r.received_at), duty))
+    return sorted(out, key=lambda d: (d.start, d.upload_id))
+
+
+def summary(
+    session: Session, axis: Axis, evaluations: list[dict[str, Any]], *, now: datetime
+) -> LifeOut:
+    """Fatigue life over the axis's recorded duty and the wear forecast from its captures."""
+    records = [] if axis.kind == "rotary" else duty_records(session, axis.id)
+    fat = fatigue(records, evaluations)
+    if axis.kind == "rotary":
+        fat = fat.model_copy(
+            update={
+                "status": FatigueStatus.NOT_APPLICABLE,
+                "basis": "no ballscrew on a rotary axis: ISO 3408-5 fatigue life does not apply",
+                "nut": None,
+                "C_a_N": None,
+                "C_a_source": None,
+            }
+        )
+    return LifeOut(fatigue=fat, wear_forecast=forecast(evaluations, now))
+
+
+def _utc(t: datetime) -> datetime:
+    return t.replace(tzinfo=UTC) if t.tzinfo is None else t.astimezone(UTC)
+
+
+def _judged(evaluations: Sequence[dict[str, Any]], key: str) -> list[dict[str, Any]]:
+    """Assessed captures carrying ``key``, spikes left out, oldest first."""
+    points = [p for p in evaluations if p.get(key) is not None and not p.get("spike")]
+    return sorted(points, key=lambda p: _utc(datetime.fromisoformat(p["time"])))
+
+
+def _span(seconds: float) -> str:
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 2 * 3600:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.3g} h"
+
+
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}{'' if n == 1 else 's'}"
+
+
+def _finite(x: float | None) -> float | None:
+    return x if x is not None and math.isfinite(x) else None
+
+
+def fatigue(records: Sequence[DutyRecord], evaluations: Sequence[dict[str, Any]]) -> FatigueLifeOut:
+    """Consumed fatigue life, each record at the f_w of the AE class valid at its end.
+
+    A record's end, not its start: an AE capture taken during the traced run tells the
+    condition the run was made in. A class assessed after a record leaves it unchanged.
+    """
     nut = life.FAR_32x32
-    duties = [
-        life.Duty(
-            r.payload["F_m_N"],
-            r.payload["n_m_rpm"],
-            r.payload["revolutions"],
-            r.payload["duration_s"],
+    classes = _judged(evaluations, "f_w")
+    t_class = np.array([_utc(datetime.fromisoformat(p["time"])).timestamp() for p in classes])
+    bands = [p.get("f_w_band") or [p["f_w"], p["f_w"]] for p in classes]
+    f_w_now = float(classes[-1]["f_w"]) if classes else F_W_BEFORE_AE
+    empty = FatigueLifeOut(
+        status=FatigueStatus.NO_DUTY,
+        basis="fatigue life (ISO 3408-5): no duty recorded yet",
+        nut=nut.name,
+        C_a_N=nut.C_a,
+        C_a_source=nut.C_a_source,
+        a_1=1.0,
+        records=0,
+        records_before_first_class=0,
+        recorded_hours=None,
+        first_record=None,
+        last_record=None,
+        F_m_N=None,
+        n_m_rpm=None,
+        f_w_m=None,
+        f_w_now=f_w_now,
+        L_h=None,
+        L_h_band=None,
+        consumed_fraction=None,
+        consumed_band=None,
+        history=[],
+    )
+    if not records:
+        return empty
+    t_end = np.array([r.end.timestamp() for r in records])
+    idx = np.searchsorted(t_class, t_end, side="right") - 1  # the class valid at each end
+
+    def at(values: Sequence[float]) -> list[float]:
+        return life.f_w_at(t_end, t_class, values, before=F_W_BEFORE_AE).tolist()
+
+    f_w = at([p["f_w"] for p in classes])
+    lo, hi = at([b[0] for b in bands]), at([b[1] for b in bands])
+    duties = [r.duty for r in records]
+    mid, low, high = (life.fatigue_life(duties, f, nut.C_a) for f in (f_w, lo, hi))
+    before = int(np.sum(idx < 0))
+    basis = (
+        f"fatigue life (ISO 3408-5) from {_plural(len(records), 'duty record')} "
+        f"({_span(mid.duration)} of traced motion), each at the f_w of the AE class at its time"
+    )
+    if before:
+        basis += f"; {before} before the first AE class, at f_w {F_W_BEFORE_AE:.1f}"
+    shares = np.diff(np.concatenate([[0.0], mid.cumulative]))
+    history = [
+        DutyRecordOut(
+            upload_id=r.upload_id,
+            start=r.start,
+            duration_s=r.duty.duration,
+            F_m_N=r.duty.F_m,
+            n_m_rpm=r.duty.n_m_rpm,
+            revolutions=r.duty.revolutions,
+            f_w=f_w[j],
+            f_w_band=(lo[j], hi[j]),
+            f_w_from=_utc(datetime.fromisoformat(classes[idx[j]]["time"])) if idx[j] >= 0 else None,
+            consumed_fraction=float(shares[j]),
         )
-        for r in rows
-        if r.payload.get("F_m_N")
-    ]
-    out: dict[str, Any] = {
-        "C_a_N": nut.C_a,
-        "f_w": f_w,
-        "duties": len(duties),
-        "consumed_fraction": None,
-        "L_h": None,
-        "rul_h": None,
-        "rul_band_h": None,
-        "crossing_date": None,
-    }
-    if duties:
-        consumed = float(life.accumulate_consumed(duties, f_w, nut.C_a)[-1])
-        revs = sum(d.revolutions for d in duties)
-        hours = sum(d.duration for d in duties) / 3600.0
-        F_m = life.cubic_mean_load([d.F_m for d in duties], [d.revolutions for d in duties])
-        n_m = revs / (hours * 60.0) if hours > 0 else 0.0
-        L = life.basic_life(nut.C_a, F_m, f_w) if F_m > 0 else math.inf
-        out.update(
-            consumed_fraction=consumed,
-            F_m_N=F_m,
-            n_m_rpm=n_m,
-            L_h=life.life_hours(L, n_m) if n_m > 0 else None,
-            recorded_hours=hours,
-        )
-    points = [p for p in evaluations if "a" in p and not p["spike"]]
-    if len(points) >= 3:
-        t0 = datetime.fromisoformat(points[0]["time"])
-        t_h = np.array(
-            [(datetime.fromisoformat(p["time"]) - t0).total_seconds() / 3600.0 for p in points]
-        )
-        if np.ptp(t_h) > 0:
-            forecast = life.remaining_useful_life(t_h, [p["a"] for p in points], HIGH_WEAR)
-            out["rul_h"] = forecast.rul
-            out["rul_band_h"] = [forecast.rul_lower, forecast.rul_upper]
-            if forecast.rul is not None and math.isfinite(forecast.rul):
-                now = t0 + timedelta(hours=forecast.t_now)
-                out["crossing_date"] = (
-                    (now + timedelta(hours=forecast.rul)).astimezone(UTC).isoformat()
-                )
-    return out
+        for j, r in enumerate(records)
+    ][-HISTORY:]
+    return empty.model_copy(
+        update={
+            "status": FatigueStatus.OK,
+            "basis": basis,
+            "records": len(records),
+            "records_before_first_class": before,
+            "recorded_hours": mid.duration / 3600.0,
+            "first_record": records[0].start,
+            "last_record": records[-1].start,
+            "F_m_N": mid.F_m,
+            "n_m_rpm": mid.n_m_rpm,
+            "f_w_m": mid.f_w_m,
+            "L_h": _finite(mid.L_h),
+            "L_h_band": (_finite(high.L_h), _finite(low.L_h)),
+            "consumed_fraction": mid.consumed,
+            "consumed_band": (low.consumed, high.consumed),
+            "history": history,
+        }
+    )
+
+
+def forecast(evaluations: Sequence[dict[str, Any]], now: datetime) -> WearForecastOut:
+    """RUL to the 5x class from the trend of the captures' load factor, counted from ``now``."""
+    now = _utc(now)
+    points = _judged(evaluations, "a")
+    times = [_utc(datetime.fromisoformat(p["time"])) for p in points]
+    t0 = times[0] if times else now
+    t_h = np.array([(t - t0).total_seconds() / 3600.0 for t in times])
+    out = WearForecastOut(
+        status=ForecastStatus.TOO_FEW_CAPTURES,
+        basis=(
+            f"wear forecast from the AE trend to the {HIGH_WEAR:g}x class: "
+            f"{_plural(len(points), 'assessed capture')}, a trend needs 3 at distinct times"
+        ),
+        threshold=HIGH_WEAR,
+        captures=len(points),
+        first_capture=times[0] if times else None,
+        last_capture=times[-1] if times else None,
+        model=None,
+        level=LEVEL,
+        interval=INTERVAL,
+        now=now,
+        rul_h=None,
+        rul_band_h=None,
+        crossing_date=None,
+        crossing_band=None,
+        overdue=False,
+        overdue_h=None,
+    )
+    if len(points) < 3 or len(set(t_h.tolist())) < 3:
+        return out
+    now_h = (now - t0).total_seconds() / 3600.0
+    f = wear_forecast.remaining_useful_life(
+        t_h, [p["a"] for p in points], HIGH_WEAR, now=now_h, level=LEVEL, interval=INTERVAL
+    )
+    basis = (
+        f"wear forecast from the AE trend of {len(points)} captures to the {HIGH_WEAR:g}x class "
+        f"({f.fit.model} trend, {100 * LEVEL:.0f} % {INTERVAL} band), "
+        f"last capture {times[-1]:%Y-%m-%d}"
+    )
+    update: dict[str, Any] = {"basis": basis, "model": f.fit.model}
+    cr = f.crossing
+    if f.rul is None or cr.t is None:
+        update["status"] = ForecastStatus.NO_UPWARD_TREND
+        return out.model_copy(update=update)
+
+    def date(h: float | None) -> datetime | None:
+        return t0 + timedelta(hours=h) if h is not None and math.isfinite(h) else None
+
+    update.update(
+        status=ForecastStatus.OVERDUE if f.overdue else ForecastStatus.AHEAD,
+        rul_h=f.rul,
+        rul_band_h=(f.rul_lower or 0.0, _finite(f.rul_upper)),
+        crossing_date=date(cr.t),
+        crossing_band=(date(cr.lower), date(cr.upper)),
+        overdue=f.overdue,
+        overdue_h=now_h - cr.t if f.overdue else None,
+    )
+    return out.model_copy(update=update)

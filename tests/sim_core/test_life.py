@@ -1,8 +1,7 @@
-"""Ballscrew life (ISO 3408-5 form, eq. 8-1..8-4), Palmgren-Miner, and the RUL trend."""
+"""Ballscrew fatigue life (ISO 3408-5 form, eq. 8-1..8-4) and Palmgren-Miner (the trend RUL
+is tested in test_wear_forecast.py)."""
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 import pytest
@@ -22,15 +21,13 @@ from sim_core.life import (
     consumed_fraction,
     duty_from_phases,
     duty_from_series,
-    fit_trend,
-    forecast_crossing,
+    f_w_at,
+    fatigue_life,
     life_hours,
     mean_speed,
     nut_speed_rpm,
     reliability_factor,
     remaining_life_hours,
-    remaining_useful_life,
-    trend_band,
 )
 
 C_A = 15_000.0
@@ -173,86 +170,47 @@ def test_far_unit_and_nut_speed() -> None:
         BallscrewParams(C_a=0.0, lead=0.032)
 
 
-# -- RUL ------------------------------------------------------------------------------------
+# -- each record at the f_w of its own time (issue 15) ---------------------------------------
 
-B, S, Y0, Y_TH = 0.02, 0.15, 1.0, 5.0  # slope 1/unit, noise, start, threshold
-T_TRUE = (Y_TH - Y0) / B  # 200
-
-
-def _series(seed: int, n: int = 40) -> tuple[np.ndarray, np.ndarray]:
-    rng = np.random.default_rng(seed)
-    t = np.arange(n) * 5.0
-    return t, Y0 + B * t + rng.normal(0.0, S, n)
+D0 = Duty(F_m=3000.0, n_m_rpm=1000.0, revolutions=1000.0, duration=60.0)  # 1000 rev at 3 kN
+d0 = 1000.0 / 125e6  # its share of L = (15 kN / 3 kN)^3 10^6 = 125e6 rev at f_w 1.0: 8e-6
 
 
-def test_true_crossing_lies_in_the_band_at_its_stated_coverage() -> None:
-    """95 % bands from the first 20 records (t <= 95, crossing at 200), 300 seeds: the
-    trend band covers the true crossing at >= 90 % (binomial s.e. ~1.3 %), the wider
-    prediction band at >= 95 %; the forecast itself always lies inside its band."""
-    hit_c = hit_p = 0
-    for seed in range(300):
-        t, y = _series(seed, 20)
-        fit = fit_trend(t, y, "linear")
-        c = forecast_crossing(fit, Y_TH, 0.95, "confidence")
-        p = forecast_crossing(fit, Y_TH, 0.95, "prediction")
-        assert c.t is not None and c.lower is not None and c.upper is not None
-        assert p.lower is not None and p.upper is not None
-        assert c.lower <= c.t <= c.upper and p.lower <= c.lower and c.upper <= p.upper
-        hit_c += c.lower <= T_TRUE <= c.upper
-        hit_p += p.lower <= T_TRUE <= p.upper
-    assert hit_c / 300 >= 0.90
-    assert hit_p / 300 >= 0.95
+def test_each_record_is_spent_at_its_own_f_w_by_hand() -> None:
+    """9 records at f_w 1.0 and one at 1.6: D = (9 x 1.0^3 + 1 x 1.6^3) d0 = 13.096 d0. The
+    newest f_w applied to all ten would give 10 x 4.096 d0, 3.13 times that."""
+    life = fatigue_life([D0] * 10, [1.0] * 9 + [1.6], C_A)
+    assert life.consumed == pytest.approx(13.096 * 8e-6, rel=1e-12)
+    assert life.cumulative[8] == pytest.approx(9 * d0, rel=1e-12)
+    assert life.cumulative[9] - life.cumulative[8] == pytest.approx(4.096 * d0, rel=1e-12)
+    rescaled = fatigue_life([D0] * 10, 1.6, C_A).consumed
+    assert rescaled / life.consumed == pytest.approx(40.96 / 13.096, rel=1e-12)
+    # the records as one duty: F_m 3 kN, f_w_m = 1.3096^(1/3), 600 s at 1000 rpm
+    assert life.F_m == pytest.approx(3000.0, rel=1e-12) and life.n_m_rpm == 1000.0
+    assert life.f_w_m == pytest.approx(1.3096 ** (1 / 3), rel=1e-12)
+    assert life.L_h == pytest.approx(125e6 / 1.3096 / 60_000.0, rel=1e-12)
+    assert life.consumed == pytest.approx(life.duration / 3600.0 / life.L_h, rel=1e-12)
 
 
-def test_band_narrows_as_data_accumulate() -> None:
-    widths: dict[int, list[float]] = {10: [], 20: [], 40: []}
-    for seed in range(100):
-        t, y = _series(seed)
-        for n, w in widths.items():
-            cr = forecast_crossing(fit_trend(t[:n], y[:n], "linear"), Y_TH)
-            assert cr.lower is not None and cr.upper is not None
-            w.append(cr.upper - cr.lower)
-    med = {n: float(np.median(w)) for n, w in widths.items()}
-    assert med[10] > med[20] > med[40]  # medians 150, 49, 32 time units here
-
-
-def test_model_choice_by_aic_and_exponential_crossing() -> None:
-    rng = np.random.default_rng(7)
-    t = np.arange(30) * 5.0
-    y = np.exp(0.01 * t) * np.exp(rng.normal(0.0, 0.05, t.size))
-    fit = fit_trend(t, y)
-    assert fit.model == "exponential"
-    assert fit.b1 == pytest.approx(0.01, rel=0.1)
-    hits = 0
-    for seed in range(100):  # true crossing ln(5) / 0.01 = 161 inside the 95 % trend band
-        y_s = np.exp(0.01 * t) * np.exp(np.random.default_rng(seed).normal(0.0, 0.05, t.size))
-        cr = forecast_crossing(fit_trend(t, y_s, "exponential"), 5.0, 0.95, "confidence")
-        assert cr.lower is not None and cr.upper is not None
-        hits += cr.lower <= math.log(5.0) / 0.01 <= cr.upper
-    assert hits >= 88  # binomial(100, 0.95): P(< 88) ~ 0.1 %
-    t_lin, y_lin = _series(3)
-    assert fit_trend(t_lin, y_lin).model == "linear"
-    mean, lo, hi = trend_band(fit, [0.0, 300.0])
-    assert np.all(lo < mean) and np.all(mean < hi) and np.all(lo > 0)
-
-
-def test_no_upward_trend_returns_none_and_weak_trend_an_open_band() -> None:
-    t = np.arange(30) * 5.0
-    rng = np.random.default_rng(1)
-    down = remaining_useful_life(t, 2.0 - 0.001 * t + rng.normal(0, 0.1, 30), Y_TH)
-    assert down.rul is None and down.crossing.t is None and down.crossing.upper is None
-    weak = 2.0 + 0.001 * t + rng.normal(0, 0.3, 30)
-    flat = remaining_useful_life(t, weak, Y_TH, model="linear")
-    assert flat.crossing.upper == math.inf and flat.rul_upper == math.inf
-    assert flat.rul is not None and flat.rul > 0
-
-
-def test_rul_is_time_from_now_and_zero_once_crossed() -> None:
-    t, y = _series(0)
-    f = remaining_useful_life(t, y, Y_TH)
-    assert f.t_now == t[-1]
-    assert f.crossing.t is not None and f.rul == pytest.approx(f.crossing.t - t[-1])
-    past = remaining_useful_life(t, y, 1.5)  # crossed near t = 25
-    assert past.rul == 0.0
+def test_f_w_valid_at_each_time_is_the_newest_class_at_or_before_it() -> None:
+    t_class, f_class = [10.0, 20.0, 20.0, 30.0], [1.2, 1.5, 1.6, 2.5]
+    got = f_w_at([5.0, 10.0, 15.0, 20.0, 29.9, 31.0], t_class, f_class, before=1.1)
+    assert got.tolist() == [1.1, 1.2, 1.2, 1.6, 1.6, 2.5]  # equal times: the later one
+    assert f_w_at([1.0, 2.0], [], []).tolist() == [1.0, 1.0]  # no class yet: 1.0
+    with pytest.raises(ValueError, match="non-decreasing"):
+        f_w_at([1.0], [2.0, 1.0], [1.0, 1.5])
     with pytest.raises(ValueError):
-        fit_trend([0.0, 1.0], [1.0, 2.0])
+        f_w_at([1.0], [1.0], [0.0])
+
+
+def test_a_class_change_does_not_rewrite_the_past() -> None:
+    """Ten daily records; the class is 1.0 from day 0 and 1.6 from day 9.5. A new 2.5 class
+    on day 10.5 and an eleventh record leave the first ten records' life as it was."""
+    t_rec = np.arange(1.0, 11.0)
+    before = fatigue_life([D0] * 10, f_w_at(t_rec, [0.0, 9.5], [1.0, 1.6]).tolist(), C_A)
+    assert before.consumed == pytest.approx(13.096 * d0, rel=1e-12)
+    t_rec = np.arange(1.0, 12.0)
+    f_w = f_w_at(t_rec, [0.0, 9.5, 10.5], [1.0, 1.6, 2.5])
+    after = fatigue_life([D0] * 11, f_w.tolist(), C_A)
+    assert after.cumulative[:10] == before.cumulative  # exactly: nothing recomputed
+    assert after.consumed - before.consumed == pytest.approx(2.5**3 * d0, rel=1e-12)

@@ -1,6 +1,8 @@
 // Axis view: demand / measured / model overlays with residuals, metrics, parameter history,
-// Kv and loop settings as the machine has them. A failed or refused last upload, or a
-// missing reference model, is said at the top with the action that fixes it.
+// Kv and loop settings as the machine has them; the axis's two lives (ISO 3408-5 fatigue
+// life and the AE wear forecast), each with its band and what it rests on. A failed or
+// refused last upload, or a missing reference model, is said at the top with the action
+// that fixes it.
 import { api, optional, urls } from "../api.js";
 import { comparisonOverlay, displayUnit, parameterHistory, traceOverlay } from "../charts.js";
 import { el, errorNotice, field, notice, num, section, select, table, when } from "../dom.js";
@@ -54,12 +56,14 @@ export async function render(root, ctx) {
   const metricsBox = el("div", { id: "metrics" });
   const historyBox = el("div", { id: "parameter-history" });
   const loopBox = el("div", { id: "loop-settings" });
+  const lifeBox = el("div", { id: "life-blocks" }, el("p", { class: "muted" }, "Loading…"));
   root.append(
     section("Demand and measured", "trace", traceBox),
     section("Model vs measured, residuals", "comparison", cmpBox),
     section("Metrics", "metrics-section", metricsBox),
     section("Parameter history (calibrations)", "history", historyBox),
     section("Kv and loop settings", "loop", loopBox),
+    section("Life: fatigue life and wear forecast", "life", lifeBox),
   );
 
   const tasks = [];
@@ -77,6 +81,7 @@ export async function render(root, ctx) {
     tasks.push(drawComparison(uploadId, cmpChart, cmpBox, metricsBox, () => problems.append(noReferenceBanner(axis.name))));
   }
   tasks.push(drawParameters(machine.name, axis.name, historyBox, loopBox));
+  tasks.push(drawLife(machine.name, axis, lifeBox));
   await Promise.all(tasks);
 }
 
@@ -239,4 +244,155 @@ async function drawParameters(machine, axis, historyBox, loopBox) {
       { label: "model", value: (s) => s.model_version }, { label: "created", value: (s) => when(s.created_at) },
     ], params.sets, { class: "metrics", id: "parameter-sets" }) : notice("No calibrated or saved parameter sets yet: the preset is shown as the dashed line."));
   await ch.draw(parameterHistory(params, initial));
+}
+
+// -- Life: two named quantities, never merged (issue 15) ------------------------------------
+// Fatigue life (ISO 3408-5): L_h in operating hours at the recorded duty, and the share of it
+// used. Wear forecast: calendar time from now until the AE trend reaches the 5x class.
+
+/** A share of the rating life in percent at its precision: "< 0.001 %" below that. */
+export function lifePercent(fraction) {
+  if (fraction === null || fraction === undefined) return "–";
+  const p = 100 * fraction;
+  if (p === 0) return "0 %";
+  if (p < 0.001) return "< 0.001 %";
+  return `${Number(p.toPrecision(3)).toLocaleString("en-US")} %`;
+}
+
+/** Hours to 3 significant digits, grouped ("13,400,000 h"); with days beside when `days`. */
+export function lifeHours(h, { days = false } = {}) {
+  if (h === null || h === undefined) return "–";
+  if (h === 0) return "0 h";
+  if (h < 0.01) return "< 0.01 h";
+  const text = `${Number(h.toPrecision(3)).toLocaleString("en-US")} h`;
+  return days && h >= 48 ? `${text} (${Math.round(h / 24)} d)` : text;
+}
+
+/** A traced time given in hours, in s, min or h as fits ("16 s"). */
+function lifeSpan(h) {
+  if (h === null || h === undefined) return "–";
+  const s = 3600 * h;
+  if (s < 120) return `${Number(s.toPrecision(2))} s`;
+  if (s < 7200) return `${Number((s / 60).toPrecision(2))} min`;
+  return lifeHours(h);
+}
+
+/** A load factor f_w (Table 8-3 gives two decimals: 1.0-1.2, 1.2-1.5, 1.5-2.5). */
+const fw = (v) => (v === null || v === undefined ? "–" : v.toFixed(2));
+
+/** The UTC calendar day of an ISO time, "2026-12-08". */
+export const lifeDay = (iso) => (iso ? new Date(iso).toISOString().slice(0, 10) : "–");
+
+const plural = (n, word) => `${n} ${word}${n === 1 ? "" : "s"}`;
+
+function hoursBand(band) {
+  if (!band) return "";
+  return `${lifeHours(band[0])} – ${band[1] === null ? "no upper end" : lifeHours(band[1])}`;
+}
+
+function dayBand(band) {
+  if (!band) return "";
+  return `${band[0] ? lifeDay(band[0]) : "open"} – ${band[1] ? lifeDay(band[1]) : "open"}`;
+}
+
+/** The overview's fatigue-life cell: consumed share of L_h, and on what it rests. */
+export function fatigueSummary(f) {
+  if (!f) return "–";
+  if (f.status === "not_applicable") return el("span", { class: "muted", title: f.basis }, "n/a (no ballscrew)");
+  if (f.status === "no_duty") return el("span", { class: "muted" }, "no duty yet: ", el("a", { href: "#/uploads" }, "upload a trace"));
+  const life = f.L_h === null ? "no load recorded" : `${lifePercent(f.consumed_fraction)} of L_h ${lifeHours(f.L_h)}`;
+  return el("span", { class: "life-fatigue", title: f.basis }, life, el("br"), el("span", { class: "muted small" }, `from ${plural(f.records, "duty record")}`));
+}
+
+/** The overview's wear-forecast cell: RUL and the day of 5x, or overdue, and its basis. */
+export function wearSummary(w) {
+  if (!w) return "–";
+  const from = el("span", { class: "muted small" }, `from ${plural(w.captures, "AE capture")}`);
+  const x = `${w.threshold}x`;
+  if (w.status === "ahead") {
+    return el("span", { class: "life-wear", title: w.basis }, `RUL ${lifeHours(w.rul_h, { days: true })} (${hoursBand(w.rul_band_h)})`, el("br"),
+      `${x} on ${lifeDay(w.crossing_date)}`, el("br"), from);
+  }
+  if (w.status === "overdue") {
+    return el("span", { class: "life-wear", title: w.basis }, el("span", { class: "warn-text" }, `overdue: ${x} forecast for ${lifeDay(w.crossing_date)}`), el("br"), from);
+  }
+  if (w.status === "no_upward_trend") return el("span", { class: "muted", title: w.basis }, `no rise toward ${x}`, el("br"), from);
+  return el("span", { class: "muted", title: w.basis }, `needs 3 AE captures (has ${w.captures})`);
+}
+
+async function drawLife(machine, axis, box) {
+  let h;
+  try {
+    h = await optional(api.axisHealth(machine, axis.name));
+  } catch (e) {
+    box.replaceChildren(errorNotice(e, "Life"));
+    return;
+  }
+  if (!h?.life) {
+    box.replaceChildren(notice("Life: not available yet (the health API answered 404)."));
+    return;
+  }
+  box.replaceChildren(fatigueBlock(h.life.fatigue, machine, axis), wearBlock(h.life.wear_forecast, axis));
+}
+
+/** What a life's numbers rest on, as a sentence. */
+const basis = (text) => el("p", { class: "muted basis" }, `${text[0].toUpperCase()}${text.slice(1)}.`);
+
+function rows(pairs) {
+  return el("table", { class: "metrics life-values" }, el("tbody", {}, pairs.filter(Boolean).map(([k, v]) => el("tr", {}, el("th", { scope: "row" }, k), el("td", {}, v)))));
+}
+
+function fatigueBlock(f, machine, axis) {
+  const box = el("div", { id: "life-fatigue", "data-status": f.status }, el("h3", {}, "Fatigue life (ISO 3408-5)"));
+  if (f.status === "not_applicable") {
+    box.append(notice(`${axis.name} is a rotary axis: it has no ballscrew nut, so there is no ISO 3408-5 fatigue life to count.`));
+    return box;
+  }
+  if (f.status === "no_duty") {
+    box.append(el("p", { class: "notice muted", role: "status" }, `No duty recorded for ${axis.name} yet. `, el("a", { href: "#/uploads" }, "Upload a trace of this axis"),
+      ": the model replays it and gives the axial nut force and nut speed the fatigue life is spent on, at the f_w of the AE class valid at the trace's time."));
+    return box;
+  }
+  box.append(basis(f.basis));
+  const band = f.consumed_band && f.consumed_band[1] >= 1e-5 ? ` (band ${lifePercent(f.consumed_band[0])} – ${lifePercent(f.consumed_band[1])})` : "";
+  const lh = f.L_h === null ? "no load recorded: the traced moves carried no axial force" : `${lifeHours(f.L_h)} of operating at the recorded duty${f.L_h_band ? ` (band ${hoursBand(f.L_h_band)})` : ""}`;
+  box.append(rows([
+    ["Life consumed", `${lifePercent(f.consumed_fraction)} of the rating life${band}`],
+    ["Basic life L_h", lh],
+    ["Recorded duty", `F_m ${num(f.F_m_N, 3)} N, n_m ${num(f.n_m_rpm, 3)} rpm, ${lifeSpan(f.recorded_hours)} traced in ${plural(f.records, "record")} (${lifeDay(f.first_record)} – ${lifeDay(f.last_record)})`],
+    ["Life load factor f_w", `${fw(f.f_w_m)} equivalent over the records, each at the AE class of its time; ${fw(f.f_w_now)} now (new duty is spent at this)`],
+    ["Nut", `${f.nut}, C_a ${num(f.C_a_N / 1000, 3)} kN (${f.C_a_source}); a_1 = ${f.a_1} (90 % reliability)`],
+  ]));
+  box.append(el("h4", {}, `Duty records, newest first (${f.history.length} of ${f.records})`), table([
+    { label: "upload", value: (r) => el("a", { href: urls.axisView(machine, axis.name, r.upload_id) }, `#${r.upload_id}`) },
+    { label: "recorded", value: (r) => when(r.start) },
+    { label: "duration (s)", value: (r) => num(r.duration_s, 3) },
+    { label: "F_m (N)", value: (r) => num(r.F_m_N, 3) },
+    { label: "f_w", value: (r) => fw(r.f_w) },
+    { label: "f_w from", value: (r) => (r.f_w_from ? `AE class of ${lifeDay(r.f_w_from)}` : "no AE class yet (1.0)") },
+    { label: "consumed", value: (r) => lifePercent(r.consumed_fraction) },
+  ], [...f.history].reverse(), { class: "metrics", id: "duty-records" }));
+  return box;
+}
+
+function wearBlock(w, axis) {
+  const box = el("div", { id: "life-wear", "data-status": w.status }, el("h3", {}, `Wear forecast (AE trend to ${w.threshold}x)`));
+  const x = `${w.threshold}x`;
+  if (w.status !== "too_few_captures") box.append(basis(w.basis));
+  if (w.status === "ahead") {
+    box.append(rows([
+      ["Remaining useful life", `${lifeHours(w.rul_h, { days: true })} from now (band ${hoursBand(w.rul_band_h)})`],
+      [`${x} reached`, `on ${lifeDay(w.crossing_date)} (band ${dayBand(w.crossing_band)})`],
+      ["Counted from", `now, ${when(w.now)}; last capture ${lifeDay(w.last_capture)}`],
+    ]));
+  } else if (w.status === "overdue") {
+    box.append(el("p", { class: "notice warn", role: "status" }, `Overdue: the AE trend reached ${x} on ${lifeDay(w.crossing_date)}, ${lifeHours(w.overdue_h, { days: true })} ago (band ${dayBand(w.crossing_band)}). `,
+      `The last capture is from ${lifeDay(w.last_capture)}: take a new AE capture of ${axis.name} to confirm, and plan the ballscrew inspection.`));
+  } else if (w.status === "no_upward_trend") {
+    box.append(notice(`The AE load factor does not rise over these ${plural(w.captures, "capture")}: no crossing of ${x} is forecast. Keep taking captures at the baseline feed.`));
+  } else {
+    box.append(el("p", { class: "notice muted", role: "status" }, `${plural(w.captures, "assessed AE capture")} of ${axis.name}; the trend needs 3 at distinct times. `,
+      el("a", { href: "#/uploads" }, "Upload AE captures of this axis"), " (and set a baseline from healthy ones) to get a forecast."));
+  }
+  return box;
 }

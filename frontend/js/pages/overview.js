@@ -1,9 +1,11 @@
-// Fleet / machine overview: every axis with health, alarms, life and RUL, last upload (a
-// failed or refused one in plain sight, with its reason and where to fix it).
+// Fleet / machine overview: every axis with health, alarms, its two lives (ISO 3408-5 fatigue
+// life; the wear forecast from the AE trend to 5x), last upload (a failed or refused one in
+// plain sight, with its reason and where to fix it).
 import { api, optional, urls } from "../api.js";
 import { uploadsTimeline } from "../charts.js";
 import { demoBadge, el, formatBytes, healthBadge, num, section, when } from "../dom.js";
 import { chart } from "../plot.js";
+import { fatigueSummary, wearSummary } from "./axis.js";
 
 export async function render(root) {
   const machineList = el("div", { id: "machine-list" }, el("p", { class: "muted" }, "Loading…"));
@@ -50,13 +52,13 @@ async function renderMachines(root, machines, uploads, alarms, driveText) {
         el("td", {}, h ? healthBadge(h.class) : el("span", { class: "muted", title: "health endpoint not available yet" }, "–")),
         el("td", {}, h?.load_factor ? `${num(h.load_factor.value, 3)} ± ${num(h.load_factor.u, 2)}` : "–"),
         el("td", {}, active === null ? (h?.alarms ? String(h.alarms.length) : "–") : active.length ? el("a", { href: "#/alarms" }, String(active.length)) : "0"),
-        el("td", {}, h?.life?.consumed_fraction != null ? `${num(100 * h.life.consumed_fraction, 3)} %` : "–"),
-        el("td", {}, h?.life?.rul_h != null ? `${num(h.life.rul_h, 3)} h${h.life.rul_band_h ? ` (${num(h.life.rul_band_h[0], 2)}–${num(h.life.rul_band_h[1], 2)})` : ""}` : h?.life?.L_h != null ? el("span", { title: "basic life L_h (ISO 3408-5); no RUL trend yet" }, `L_h ${num(h.life.L_h, 3)} h`) : "–"),
+        el("td", { class: "fatigue-life" }, h ? fatigueSummary(h.life?.fatigue) : "–"),
+        el("td", { class: "wear-forecast" }, h ? wearSummary(h.life?.wear_forecast) : "–"),
         el("td", { class: "last-upload" }, lastUpload(m.name, a.name, last, newestRefusal(refusals, a.name, last))),
         el("td", {}, driveText(a)));
     });
     const table = el("table", { class: "axes", "data-machine": m.name },
-      el("thead", {}, el("tr", {}, ["Axis", "Kind", "Role", "Travel", "Health", "Load factor", "Active alarms", "Life consumed", "RUL", "Last upload", "Drive"].map((h) => el("th", { scope: "col" }, h)))),
+      el("thead", {}, el("tr", {}, ["Axis", "Kind", "Role", "Travel", "Health", "Load factor", "Active alarms", "Fatigue life (ISO 3408-5)", "Wear forecast (AE to 5x)", "Last upload", "Drive"].map((h) => el("th", { scope: "col" }, h)))),
       el("tbody", {}, rows));
     const newest = uploads.find((u) => u.machine === m.name);
     const loose = newestRefusal(refusals, null, newest);
