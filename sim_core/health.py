@@ -1,11 +1,12 @@
-"""Health decisions from AE: load factor, Table 8-3 classes, f_w, sensor health (ch. 6, 8).
+"""Health decisions from AE: load factor with its uncertainty budget, Table 8-3 classes, f_w,
+the "normal work" rule (ch. 6, 8).
 
 AE load factor ``a = RMS / RMS_0`` against the baseline RMS ``RMS_0`` of the same axis and
 direction (sec. 8.1.4: a steady 10000 mm/min run), optionally feed-normalised with a power
 law ``RMS ~ feed^k`` fitted to baseline records; classes and life load factor ``f_w`` from
 Table 8-3; the probability of each class given the measurement uncertainty
-(:mod:`sim_core.uncertainty`, log scale); and a Bayesian estimate (eq. 6-11/6-12) that the
-sensor or its coupling is faulty.
+(:mod:`sim_core.uncertainty`, log scale). The Bayesian sensor-health estimate (eq. 6-11/6-12)
+lives in :mod:`sim_core.sensor_health` (re-exported here for existing imports).
 
 Feed normalisation. The thesis compares every record with the 10000 mm/min baseline, so a
 faster feed counts as more load (Table 7-3 master Y+ at 30000 mm/min is 5.5x: high wear):
@@ -15,28 +16,51 @@ baseline is scaled by ``(feed / feed_0)^k`` first (default ``k`` =
 :data:`FEED_EXPONENT_TABLE_7_3`). For the life calculation the condition ratio is the safer
 ``f_w``: the model's axial force already carries the feed-dependent load, and ``f_w`` in ISO
 3408-5 is an operating-condition factor; the raw ratio would count the feed twice.
+
+Uncertainty budget (:func:`load_factor_budget`). Model
+``a = RMS / (RMS_0 (feed/feed_0)^k) * prod K_j`` with the Table 6-5 influence factors
+``K_j = 1``. Inputs: the record's repeatability (Type A, :func:`record_repeatability`), the
+baseline mean (``s / sqrt(n)``, eq. 6-10), the feed exponent (``u_k`` of the Table 7-3 fit,
+:data:`FEED_LAW_TABLE_7_3`; sensitivity ``-a ln(feed/feed_0)``) and every Table 6-5 row
+(sensitivity ``a`` when the term differs between record and baseline, 0 when it is common to
+both and cancels). Combined by the GUM law of propagation (eq. 10), the coverage factor from
+the Welch-Satterthwaite degrees of freedom (GUM G.4); the 95 % interval is on the log scale.
+``tests/sim_core/test_health_coverage.py`` checks by simulation that it covers the truth.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
+from enum import StrEnum
 from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import stats
 
 from ._fields import param, positive, require
+from .sensor_health import (  # re-exported: they lived here before the issue 16 split
+    PLBCheck as PLBCheck,
+)
+from .sensor_health import SensorHealth as SensorHealth
+from .sensor_health import SensorHealthConfig as SensorHealthConfig
+from .sensor_health import bayes_update as bayes_update
+from .sensor_health import plb_log_likelihood_ratio as plb_log_likelihood_ratio
+from .sensor_health import sensor_health as sensor_health
+from .sensor_health import snr_log_likelihood_ratio as snr_log_likelihood_ratio
+from .sensor_health import spike_log_likelihood_ratio as spike_log_likelihood_ratio
 from .uncertainty import (
     SAME_MOUNTING_TERMS,
+    Contribution,
     Estimate,
     UncertaintyBudget,
+    combine,
+    coverage_factor,
+    effective_dof,
     exceedance_probability,
     log_sigma,
 )
-from .uncertainty import ratio as _ratio
 
 AEClass = Literal["smooth", "normal", "elevated", "high_wear"]
 
@@ -50,6 +74,22 @@ times the baseline (Table 8-3)."""
 FEED_EXPONENT_TABLE_7_3 = 1.1762
 """Exponent k of RMS ~ feed^k: least squares on ln RMS vs ln feed over all 20 gantry values
 of Table 7-3 (slave/master, Y-/Y+, 10000-50000 mm/min; per series 0.98 ... 1.34)."""
+
+U_FEED_EXPONENT_TABLE_7_3 = 0.0581
+"""Standard error of that k, 1: the same fit with one intercept per series and a common k
+(20 values, 4 intercepts + k: 15 degrees of freedom); the residuals include Table 7-3's
+rounding to 3 decimals. One common intercept would give 0.0905 (18 dof), but the four series
+differ in level, so the per-series fit is the right model."""
+
+NORMAL_WORK_FEED_MM_MIN = 30000.0
+"""Highest feed of "normal work", mm/min. Sec. 8.1.4, beside Table 8-3: "Normal working
+conditions occurs when federate is not higher than 30000 (mm/min) and load factor of AE is
+not higher twice the baseline"; sec. 7.3 calls 40000-50000 mm/min "not common to use in
+normal working operations"."""
+
+NORMAL_WORK_LOAD_FACTOR = 2.0
+"""Highest AE load factor of "normal work" (the same sentence of sec. 8.1.4; Table 8-3's
+smooth limit, :data:`THRESHOLDS` [0])."""
 
 # (a, f_w) knots of the piecewise-linear f_w(a). Table 8-3: smooth 1.0-1.2 up to 2x, normal
 # 1.2-1.5 up to 3x, high wear 1.5-2.5 from 5x (sec. 8.1.4: "five times ... load factor ...
@@ -69,9 +109,9 @@ F_W_KNOTS: tuple[tuple[float, float], ...] = (
 class FeedLaw:
     """Fitted feed dependence ``RMS = RMS_ref (feed / feed_ref)^k``.
 
-    ``k`` (1) with its standard error ``u_k`` (1), ``rms_ref`` (V) at ``feed_ref_mm_min``
-    (mm/min; the geometric mean feed of the fit, where ``rms_ref`` is best determined), ``n``
-    records used.
+    ``k`` (1) with its standard error ``u_k`` (1) and the fit's degrees of freedom ``dof``,
+    ``rms_ref`` (V) at ``feed_ref_mm_min`` (mm/min; the geometric mean feed of the fit, where
+    ``rms_ref`` is best determined), ``n`` records used, ``source`` for the budget.
     """
 
     k: float = param("1", "feed exponent")
@@ -79,12 +119,27 @@ class FeedLaw:
     rms_ref: float = param("V", "fitted RMS at feed_ref_mm_min (first group)")
     feed_ref_mm_min: float = param("mm/min", "reference feed")
     n: int = param("-", "number of records in the fit")
+    dof: float = param("1", "degrees of freedom of u_k (records - intercepts - 1)", math.inf)
+    source: str = param("-", "where the law comes from", "fit_feed_law")
 
     def __post_init__(self) -> None:
         require(math.isfinite(self.k), self, "k", "finite")
         require(math.isfinite(self.u_k) and self.u_k >= 0, self, "u_k", ">= 0")
         positive(self, "rms_ref", "feed_ref_mm_min")
         require(self.n >= 3, self, "n", ">= 3")
+        require(self.dof > 0, self, "dof", "> 0")
+
+
+FEED_LAW_TABLE_7_3 = FeedLaw(
+    k=FEED_EXPONENT_TABLE_7_3,
+    u_k=U_FEED_EXPONENT_TABLE_7_3,
+    rms_ref=0.00932,  # slave Y- (first series) at the fit's geometric-mean feed
+    feed_ref_mm_min=26052.0,  # geometric mean of 10000 ... 50000 mm/min
+    n=20,
+    dof=15,
+    source="Table 7-3 fit: ln RMS on ln feed, one intercept per series, 20 values, 15 dof",
+)
+"""The feed law of Table 7-3 (``fit_feed_law`` on its 20 RMS values, one group per series)."""
 
 
 def fit_feed_law(
@@ -122,7 +177,8 @@ def fit_feed_law(
     resid = np.log(y) - A @ coef
     s2 = float(resid @ resid) / dof
     cov = s2 * np.linalg.inv(A.T @ A)
-    return FeedLaw(float(coef[-1]), math.sqrt(cov[-1, -1]), float(np.exp(coef[0])), f_ref, f.size)
+    k, u_k = float(coef[-1]), math.sqrt(cov[-1, -1])
+    return FeedLaw(k, u_k, float(np.exp(coef[0])), f_ref, f.size, dof=dof)
 
 
 def _codes(groups: ArrayLike, n: int) -> np.ndarray:
@@ -181,6 +237,187 @@ def feed_scale(feed_mm_min: float | None, baseline_feed_mm_min: float | None, k:
     return float((feed_mm_min / baseline_feed_mm_min) ** k)
 
 
+@dataclass(frozen=True)
+class Repeatability:
+    """Relative standard uncertainty of one record's RMS from repeated records (Type A).
+
+    ``u_rel`` (1) is the spread ``s / mean`` of single records (GUM 4.2.2: the experimental
+    standard deviation of one observation, not of a mean), ``dof`` (1) its degrees of freedom
+    ``n - 1``, ``n`` the records it was taken from, ``source`` a sentence for the budget.
+    """
+
+    u_rel: float = param("1", "relative standard uncertainty of one record's RMS")
+    dof: float = param("1", "degrees of freedom (n - 1; inf when taken as known)")
+    n: int = param("-", "records the spread comes from (0: given)")
+    source: str = param("-", "where the spread comes from")
+
+    def __post_init__(self) -> None:
+        require(math.isfinite(self.u_rel) and self.u_rel >= 0, self, "u_rel", ">= 0")
+        require(self.dof > 0, self, "dof", "> 0")
+
+
+def record_repeatability(
+    capture_rms: ArrayLike, baseline: Estimate | None = None, baseline_n: int = 0
+) -> Repeatability:
+    """Repeatability of a record's RMS: the spread of its capture's records, else the baseline's.
+
+    Chosen: a capture holds records of one axis, direction and feed taken minutes apart (the
+    thesis repeats every run at least twice, sec. 7.3), so the relative spread of their RMS
+    (``ddof=1``) is the repeatability of a single record under these conditions, from the
+    record's own data, including the variation along the screw (peaks at 80, 200, 800 mm,
+    Fig. 7-3) and from run to run. The 10 ms windows of one 131 ms record are not used: they
+    see ~20 mm of travel and none of the run-to-run variation, so their spread understates it.
+    A capture of one record has no spread of its own; then the baseline's records give it as
+    a pooled estimate of the same axis and sensor (GUM 4.2.4): ``s_0 / mean_0 =
+    u_rel(RMS_0) sqrt(n_0)``.
+
+    Parameters
+    ----------
+    capture_rms
+        RMS of the usable records of the capture (spikes left out), V.
+    baseline
+        Baseline mean with its ``s / sqrt(n)`` (eq. 6-10), V; used for a one-record capture.
+    baseline_n
+        Number of baseline records (>= 2 for the fallback).
+    """
+    x = np.asarray(capture_rms, dtype=float).ravel()
+    x = x[np.isfinite(x) & (x > 0)]
+    if x.size >= 2:
+        return Repeatability(
+            float(x.std(ddof=1) / x.mean()),
+            x.size - 1.0,
+            int(x.size),
+            f"spread of the capture's {x.size} records (Type A, one record)",
+        )
+    if baseline is not None and baseline_n >= 2 and baseline.value > 0:
+        return Repeatability(
+            baseline.u_rel * math.sqrt(baseline_n),
+            baseline_n - 1.0,
+            baseline_n,
+            f"one-record capture: spread of the {baseline_n} baseline records (GUM 4.2.4)",
+        )
+    raise ValueError("no repeatability: need >= 2 capture records or >= 2 baseline records")
+
+
+@dataclass(frozen=True)
+class LoadFactorBudget:
+    """The load factor with its GUM budget.
+
+    ``estimate`` ``a`` (1) with ``u_c(a)``; ``rows`` every input (:class:`Contribution`:
+    value, ``u``, sensitivity ``c_i = da/dx_i``, contribution ``|c_i| u``, dof, source);
+    ``dof`` Welch-Satterthwaite ``nu_eff``; ``coverage_factor`` ``k`` for ``confidence``;
+    ``interval`` ``a exp(-+ k sigma_ln)`` (1), the central ``confidence`` interval.
+    """
+
+    estimate: Estimate
+    rows: tuple[Contribution, ...]
+    dof: float
+    confidence: float
+    coverage_factor: float
+    interval: tuple[float, float]
+
+
+def load_factor_budget(
+    rms: float,
+    baseline: Estimate,
+    *,
+    repeatability: Repeatability,
+    baseline_n: int | None = None,
+    feed_mm_min: float | None = None,
+    baseline_feed_mm_min: float | None = None,
+    feed_law: FeedLaw = FEED_LAW_TABLE_7_3,
+    budget: UncertaintyBudget | None = None,
+    terms: Sequence[str] = SAME_MOUNTING_TERMS,
+    confidence: float = 0.95,
+) -> LoadFactorBudget:
+    """Load factor of one record with its complete uncertainty budget (see module docstring).
+
+    Parameters
+    ----------
+    rms
+        RMS of the record, V (> 0).
+    baseline
+        Baseline mean RMS with ``s / sqrt(n)`` (eq. 6-10), V.
+    repeatability
+        Of one record's RMS (:func:`record_repeatability`).
+    baseline_n
+        Records in the baseline (its dof is ``n - 1``); ``None``: taken as exact.
+    feed_mm_min, baseline_feed_mm_min
+        Feeds of record and baseline, mm/min; both or neither.
+    feed_law
+        ``k`` and ``u_k`` (default Table 7-3).
+    budget
+        Table 6-5 terms (default :class:`~sim_core.uncertainty.UncertaintyBudget`).
+    terms
+        The Table 6-5 terms that differ between record and baseline (default: same mounting,
+        temperature and couplant); the others are listed with sensitivity 0.
+    confidence
+        Probability of the stated interval, 0.95 by default.
+
+    Examples
+    --------
+    Master Y+ at 30000 mm/min against the 10000 mm/min baseline (Table 7-3), 10 % record
+    spread from 4 records, a baseline of 5 records with 4 % ``s / sqrt(n)``:
+
+    >>> b = load_factor_budget(0.022, Estimate(0.004, 0.00016), baseline_n=5,
+    ...     repeatability=Repeatability(0.10, 3.0, 4, "capture"),
+    ...     feed_mm_min=30000.0, baseline_feed_mm_min=10000.0)
+    >>> round(b.estimate.value, 3), round(b.estimate.u_rel, 3), round(b.dof, 1)
+    (1.511, 0.15, 14.4)
+    """
+    b = UncertaintyBudget() if budget is None else budget
+    unknown = sorted(set(terms) - set(b.components()))
+    if unknown:
+        raise ValueError(f"unknown budget terms {unknown}; terms are {sorted(b.components())}")
+    if not (rms > 0 and baseline.value > 0):
+        raise ValueError(f"RMS {rms!r} and baseline {baseline.value!r} V must be > 0")
+    k = feed_law.k
+    scale = feed_scale(feed_mm_min, baseline_feed_mm_min, k)
+    ln_f = 0.0  # feed_scale has checked: both feeds or neither
+    if feed_mm_min is not None and baseline_feed_mm_min is not None:
+        ln_f = math.log(feed_mm_min / baseline_feed_mm_min)
+    a = rms / (baseline.value * scale)
+    n0 = baseline_n
+    rows = [
+        Contribution(
+            "record RMS (repeatability)", "RMS", rms, repeatability.u_rel * rms, "V", a / rms,
+            repeatability.dof, "A", repeatability.source,
+        ),
+        Contribution(
+            "baseline RMS (mean)", "RMS_0", baseline.value, baseline.u, "V", -a / baseline.value,
+            math.inf if n0 is None else n0 - 1.0, "A",
+            "s / sqrt(n) of the baseline records (eq. 6-10)"
+            + ("" if n0 is None else f", n = {n0}"),
+        ),
+        Contribution(
+            "feed exponent", "k", k, feed_law.u_k, "1", -a * ln_f, feed_law.dof, "A",
+            feed_law.source + ("" if ln_f else "; same feed: no correction, sensitivity 0"),
+        ),
+    ]  # fmt: skip
+    for f in fields(b):
+        differs = f.name in terms
+        rows.append(
+            Contribution(
+                f.metadata["doc"], f"K_{f.name}", 1.0, getattr(b, f.name), "1",
+                a if differs else 0.0, math.inf, "B",
+                "Keprt and Benes (2009) via Table 6-5"
+                + ("" if differs else "; common to record and baseline: cancels in the ratio"),
+            )
+        )  # fmt: skip
+    u_c = combine(rows)
+    dof = effective_dof(rows, u_c)
+    kp = coverage_factor(dof, confidence)
+    half = kp * log_sigma(u_c / a)
+    return LoadFactorBudget(
+        Estimate(a, u_c),
+        tuple(rows),
+        dof,
+        confidence,
+        kp,
+        (a * math.exp(-half), a * math.exp(half)),
+    )
+
+
 def load_factor_estimate(
     rms: Estimate,
     baseline: Estimate,
@@ -193,21 +430,23 @@ def load_factor_estimate(
 ) -> Estimate:
     """Load factor with its standard uncertainty (GUM first-order, relative terms in RSS).
 
-    ``u_rel(a)^2 = u_rel(RMS)^2 + u_rel(RMS_0)^2 + u_B^2 + (ln(feed/feed_0) u_k)^2``: Type A
-    of the record (if it is a mean of repeats) and of the baseline mean (eq. 6-10), the budget
-    ``terms`` that do not cancel in the ratio (default: same mounting), and the feed law's
-    exponent uncertainty. ``feed_law=None`` uses :data:`FEED_EXPONENT_TABLE_7_3` with
-    ``u_k = 0``.
+    ``u_rel(a)^2 = u_rel(RMS)^2 + u_rel(RMS_0)^2 + u_B^2 + (ln(feed/feed_0) u_k)^2``: the
+    record's ``u`` as given, the baseline mean (eq. 6-10), the budget ``terms`` that do not
+    cancel in the ratio (default: same mounting), and the feed law's exponent uncertainty
+    (``feed_law=None``: :data:`FEED_LAW_TABLE_7_3`, ``u_k`` = 0.058). The budget with degrees
+    of freedom and sources is :func:`load_factor_budget`.
     """
-    b = UncertaintyBudget() if budget is None else budget
-    k, u_k = (FEED_EXPONENT_TABLE_7_3, 0.0) if feed_law is None else (feed_law.k, feed_law.u_k)
-    scale = feed_scale(feed_mm_min, baseline_feed_mm_min, k)
-    ln_f = 0.0  # feed_scale has checked: both feeds or neither
-    if feed_mm_min is not None and baseline_feed_mm_min is not None:
-        ln_f = math.log(feed_mm_min / baseline_feed_mm_min)
-    u_feed = abs(ln_f) * u_k
-    u_b = math.hypot(b.combined(terms), u_feed)
-    return _ratio(rms, Estimate(baseline.value * scale, baseline.u * scale), u_b)
+    rep = Repeatability(rms.u_rel, math.inf, 0, "given")
+    return load_factor_budget(
+        rms.value,
+        baseline,
+        repeatability=rep,
+        feed_mm_min=feed_mm_min,
+        baseline_feed_mm_min=baseline_feed_mm_min,
+        feed_law=FEED_LAW_TABLE_7_3 if feed_law is None else feed_law,
+        budget=budget,
+        terms=terms,
+    ).estimate
 
 
 def classify(a: float) -> AEClass:
@@ -237,15 +476,17 @@ def f_w_from_load_factor(a: float) -> float:
 class LoadFactorAssessment:
     """A load factor judged against Table 8-3 with its uncertainty.
 
-    ``a`` (1) and ``u_rel`` (1); ``cls`` the class of the measured value; ``confident_cls``
-    the highest class whose lower limit is exceeded with probability >= ``confidence``
-    (JCGM 106 decision, else "smooth"); ``p_exceed`` P(true a > 2, 3, 5); ``p_class`` the
-    probability of each class in :data:`CLASSES` order; ``f_w`` at ``a`` and ``f_w_low`` /
-    ``f_w_high`` at the ends of the central ``confidence`` interval of ``a``.
+    ``a`` (1) and ``u_rel`` (1) with ``dof`` (Student's t, inf: normal); ``cls`` the class
+    of the measured value; ``confident_cls`` the highest class whose lower limit is exceeded
+    with probability >= ``confidence`` (JCGM 106 decision, else "smooth"); ``p_exceed``
+    P(true a > 2, 3, 5); ``p_class`` the probability of each class in :data:`CLASSES` order;
+    ``f_w`` at ``a`` and ``f_w_low`` / ``f_w_high`` at the ends of the central
+    ``confidence`` interval of ``a``.
     """
 
     a: float
     u_rel: float
+    dof: float
     confidence: float
     cls: AEClass
     confident_cls: AEClass
@@ -256,26 +497,30 @@ class LoadFactorAssessment:
     f_w_high: float
 
 
-def assess_load_factor(a: Estimate, confidence: float = 0.95) -> LoadFactorAssessment:
+def assess_load_factor(
+    a: Estimate, confidence: float = 0.95, *, dof: float = math.inf
+) -> LoadFactorAssessment:
     """Class, class probabilities, confident class and f_w band of a load factor (log scale).
 
     ``confidence`` (0.5 ... 1) chosen 0.95 by default: an alarm at "5x" then needs a measured
-    value about ``5 exp(1.645 sigma_ln)``, 5.7x for the 8.3 % same-mounting budget.
+    value about ``5 exp(1.645 sigma_ln)``, 5.7x for the 8.3 % same-mounting budget. ``dof``
+    (:attr:`LoadFactorBudget.dof`) widens the tails when ``u`` rests on few repeats.
     """
     if not 0.5 <= confidence < 1.0:
         raise ValueError(f"confidence = {confidence!r}: must be in [0.5, 1)")
     if not a.value > 0:
         raise ValueError(f"load factor {a.value!r}: must be > 0")
-    p2, p3, p5 = (exceedance_probability(a.value, a.u, lim) for lim in THRESHOLDS)
+    p2, p3, p5 = (exceedance_probability(a.value, a.u, lim, dof=dof) for lim in THRESHOLDS)
     p_class = (1.0 - p2, p2 - p3, p3 - p5, p5)
     confident: AEClass = "smooth"
     for cls, p in zip(CLASSES[1:], (p2, p3, p5), strict=True):
         if p >= confidence:
             confident = cls
-    half = float(stats.norm.ppf(0.5 + confidence / 2.0)) * log_sigma(a.u_rel)
+    half = coverage_factor(dof, confidence) * log_sigma(a.u_rel)
     return LoadFactorAssessment(
         a=a.value,
         u_rel=a.u_rel,
+        dof=dof,
         confidence=confidence,
         cls=classify(a.value),
         confident_cls=confident,
@@ -287,159 +532,59 @@ def assess_load_factor(a: Estimate, confidence: float = 0.95) -> LoadFactorAsses
     )
 
 
-# -- sensor health: eq. 6-11 / 6-12 -------------------------------------------------------
+class WorkState(StrEnum):
+    """Outcome of the thesis's "normal work" rule for one record."""
+
+    NORMAL = "normal"
+    FLAGGED = "flagged"
+    UNKNOWN = "unknown"
 
 
 @dataclass(frozen=True)
-class PLBCheck:
-    """One pencil-lead-break (Hsu-Nielsen) check on the nut housing (SPEC sec. 4).
+class NormalWork:
+    """The "normal work" rule applied to one record (sec. 8.1.4).
 
-    ``amplitude`` peak amplitude of the burst, V; ``duration`` burst duration, s.
+    ``state``; ``feed_ok`` / ``ae_ok`` each criterion (``None``: not known); ``reasons``
+    one sentence per criterion that failed or could not be judged.
     """
 
-    amplitude: float = param("V", "peak amplitude of the burst")
-    duration: float = param("s", "burst duration over the hit threshold")
-
-    def __post_init__(self) -> None:
-        positive(self, "amplitude", "duration")
-
-
-@dataclass(frozen=True)
-class SensorHealthConfig:
-    """Priors and likelihood models of the sensor-health estimate (all chosen, see fields).
-
-    Two states, sound (S) and faulty sensor or coupling (F); observations are conditionally
-    independent given the state (a two-state dynamic Bayesian network, the thesis's Fig. 6-14
-    reduced to its observation nodes). PLB amplitude and duration enter as log ratios to the
-    first check after mounting: normal on the log scale, centred on 0 when sound and on a loss
-    when faulty. SNR: lognormal per state. EM spikes: Poisson counts per state.
-    """
-
-    prior: float = param("1", "P(F) right after mounting; chosen 0.05 (1 in 20 bad mounts)", 0.05)
-    hazard: float = param("1", "P(S -> F) between checks; chosen 0.01 (couplant ageing)", 0.01)
-    # sound: Table 6-5 temperature 8.1 % and couplant 1.6 %, plus ~8 % lead-break repeatability
-    # (chosen): rss = 0.115 -> 0.12
-    sigma_amplitude_ok: float = param("1", "ln-scale spread of A/A_0, sound", 0.12)
-    # faulty: chosen -6 dB (half amplitude), wide: a 3 dB drop is the usual re-check trigger
-    amplitude_ratio_faulty: float = param("1", "median A/A_0, faulty", 0.5)
-    sigma_amplitude_faulty: float = param("1", "ln-scale spread of A/A_0, faulty", 0.5)
-    sigma_duration_ok: float = param("1", "ln-scale spread of D/D_0, sound (chosen)", 0.15)
-    duration_ratio_faulty: float = param("1", "median D/D_0, faulty (chosen)", 0.6)
-    sigma_duration_faulty: float = param("1", "ln-scale spread of D/D_0, faulty", 0.5)
-    # SNR (eq. 6-8, RMS ratio): chosen 10 (20 dB) sound vs 2 (6 dB) faulty; the thesis reports
-    # envelope peaks well above a ~100 mV noise baseline at 10000-30000 mm/min (sec. 7.3)
-    snr_ok: float = param("1", "median SNR, sound", 10.0)
-    snr_faulty: float = param("1", "median SNR, faulty", 2.0)
-    sigma_snr: float = param("1", "ln-scale spread of SNR, both states", 0.5)
-    # EM spikes (sec. 6.4.1.5) per second of record: chosen 1/s sound, 20/s with a loose cable
-    spike_rate_ok: float = param("1/s", "EM spike rate, sound", 1.0)
-    spike_rate_faulty: float = param("1/s", "EM spike rate, faulty", 20.0)
-    doubtful: float = param("1", "P(F) above which alarms are flagged doubtful; chosen", 0.2)
-
-    def __post_init__(self) -> None:
-        positive(self, *(n for n in self.__dataclass_fields__ if n not in ("prior", "hazard")))
-        for name in ("prior", "hazard", "doubtful"):
-            v = getattr(self, name)
-            require(0.0 <= v < 1.0, self, name, "in [0, 1)")
-        require(self.prior > 0.0, self, "prior", "> 0")
+    state: WorkState
+    feed_ok: bool | None
+    ae_ok: bool | None
+    reasons: tuple[str, ...]
 
 
-def _log_normal_llr(x: float, mu_f: float, s_f: float, mu_ok: float, s_ok: float) -> float:
-    """``ln N(x; mu_f, s_f) - ln N(x; mu_ok, s_ok)`` (log-likelihood ratio, F vs S)."""
-    return float(stats.norm.logpdf(x, mu_f, s_f) - stats.norm.logpdf(x, mu_ok, s_ok))
-
-
-def plb_log_likelihood_ratio(
-    check: PLBCheck, reference: PLBCheck, cfg: SensorHealthConfig | None = None
-) -> float:
-    """``ln [P(check | F) / P(check | S)]`` from amplitude and duration vs the reference, 1."""
-    c = SensorHealthConfig() if cfg is None else cfg
-    la = math.log(check.amplitude / reference.amplitude)
-    ld = math.log(check.duration / reference.duration)
-    return _log_normal_llr(
-        la, math.log(c.amplitude_ratio_faulty), c.sigma_amplitude_faulty, 0.0, c.sigma_amplitude_ok
-    ) + _log_normal_llr(
-        ld, math.log(c.duration_ratio_faulty), c.sigma_duration_faulty, 0.0, c.sigma_duration_ok
-    )
-
-
-def snr_log_likelihood_ratio(snr: float, cfg: SensorHealthConfig | None = None) -> float:
-    """Log-likelihood ratio F vs S of a record's SNR (RMS ratio, eq. 6-8, > 0), 1."""
-    c = SensorHealthConfig() if cfg is None else cfg
-    if not snr > 0:
-        raise ValueError(f"snr = {snr!r}: must be > 0 (an RMS ratio, not dB)")
-    x = math.log(snr)
-    return _log_normal_llr(x, math.log(c.snr_faulty), c.sigma_snr, math.log(c.snr_ok), c.sigma_snr)
-
-
-def spike_log_likelihood_ratio(
-    n_spikes: int, duration_s: float, cfg: SensorHealthConfig | None = None
-) -> float:
-    """Poisson log-likelihood ratio F vs S of ``n_spikes`` EM spikes in ``duration_s`` s, 1.
-
-    ``n ln(lambda_F / lambda_S) - (lambda_F - lambda_S) T``.
-    """
-    c = SensorHealthConfig() if cfg is None else cfg
-    if n_spikes < 0 or not duration_s > 0:
-        raise ValueError("need n_spikes >= 0 and duration_s > 0")
-    lf, lo = c.spike_rate_faulty, c.spike_rate_ok
-    return n_spikes * math.log(lf / lo) - (lf - lo) * duration_s
-
-
-def bayes_update(p: float, llr: float) -> float:
-    """Posterior ``P(F | B)`` from prior ``p`` and ``ln [P(B|F)/P(B|S)]`` (eq. 6-11, 6-12).
-
-    Eq. 6-12 with the two states as the whole parameter space: the integral in the
-    denominator is the sum ``P(B|F) p + P(B|S) (1 - p)``; computed in log-odds for range.
-    """
-    if not 0.0 <= p <= 1.0:
-        raise ValueError(f"p = {p!r}: must be in [0, 1]")
-    if p in (0.0, 1.0):
-        return p
-    z = math.log(p / (1.0 - p)) + llr
-    return float(1.0 / (1.0 + math.exp(-z))) if z > -700 else 0.0
-
-
-@dataclass(frozen=True)
-class SensorHealth:
-    """``p_faulty`` P(sensor or coupling faulty), ``doubtful`` (p above the threshold),
-    ``history`` P(F) after each PLB check (the first is the reference: the prior), and the
-    log-likelihood ratios used (``llr_checks`` per later check, ``llr_snr``, ``llr_spikes``)."""
-
-    p_faulty: float
-    doubtful: bool
-    history: tuple[float, ...]
-    llr_checks: tuple[float, ...]
-    llr_snr: float
-    llr_spikes: float
-
-
-def sensor_health(
-    checks: Sequence[PLBCheck],
+def normal_work(
+    feed_mm_min: float | None,
+    a: float | None,
     *,
-    snr: float | None = None,
-    spikes: tuple[int, float] | None = None,
-    cfg: SensorHealthConfig | None = None,
-) -> SensorHealth:
-    """P(sensor or coupling faulty) from the PLB history of one mounting, SNR and spikes.
+    feed_limit_mm_min: float = NORMAL_WORK_FEED_MM_MIN,
+    load_factor_limit: float = NORMAL_WORK_LOAD_FACTOR,
+) -> NormalWork:
+    """Normal work: feed <= 30000 mm/min and AE <= 2x baseline (sec. 8.1.4); else flagged.
 
-    Forward filter of the two-state network: the first check after mounting is the reference
-    (P = ``prior``); before each later check the state may turn faulty with ``hazard``
-    (``p <- p + (1 - p) hazard``), then eq. 6-11 updates with the check's likelihood ratio.
-    The current record's ``snr`` (RMS ratio) and ``spikes`` = (count, record duration s) are
-    applied last.
+    ``a`` is the load factor the class is judged on (feed-normalised when record and
+    baseline feeds differ). Chosen over the raw ratio to a 10000 mm/min baseline: the feed
+    criterion already bounds the feed, and the raw ratio would flag every healthy Table 7-3
+    record at 30000 mm/min (2.75x ... 5.5x) so the feed limit would never bind. A failed
+    criterion flags the record; an unknown one (no feed, no baseline) leaves it ``unknown``.
+
+    >>> normal_work(30000.0, 1.8).state, normal_work(40000.0, 1.1).reasons
+    (<WorkState.NORMAL: 'normal'>, ('feed 40000 mm/min above 30000 mm/min',))
     """
-    c = SensorHealthConfig() if cfg is None else cfg
-    if not checks:
-        raise ValueError("need at least the reference PLB check of this mounting")
-    ref, p = checks[0], c.prior
-    history, llrs = [p], []
-    for check in checks[1:]:
-        llr = plb_log_likelihood_ratio(check, ref, c)
-        p = bayes_update(p + (1.0 - p) * c.hazard, llr)
-        history.append(p)
-        llrs.append(llr)
-    l_snr = 0.0 if snr is None else snr_log_likelihood_ratio(snr, c)
-    l_spk = 0.0 if spikes is None else spike_log_likelihood_ratio(spikes[0], spikes[1], c)
-    p = bayes_update(p, l_snr + l_spk)
-    return SensorHealth(p, p > c.doubtful, tuple(history), tuple(llrs), l_snr, l_spk)
+    reasons = []
+    feed_ok = None if feed_mm_min is None else bool(feed_mm_min <= feed_limit_mm_min)
+    ae_ok = None if a is None else bool(a <= load_factor_limit)
+    if feed_ok is None:
+        reasons.append("feed unknown")
+    elif not feed_ok:
+        reasons.append(f"feed {feed_mm_min:.0f} mm/min above {feed_limit_mm_min:.0f} mm/min")
+    if ae_ok is None:
+        reasons.append("no load factor (no baseline)")
+    elif not ae_ok:
+        reasons.append(f"AE {a:.2f}x baseline above {load_factor_limit:g}x")
+    if feed_ok is False or ae_ok is False:
+        state = WorkState.FLAGGED
+    else:
+        state = WorkState.NORMAL if feed_ok and ae_ok else WorkState.UNKNOWN
+    return NormalWork(state, feed_ok, ae_ok, tuple(reasons))

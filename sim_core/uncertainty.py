@@ -18,6 +18,15 @@ all-terms budget) and make "2x" and "0.5x" deviations unequally likely; the log 
 measured value at the limit at exactly 50 % and is symmetric in ratios (JCGM 106:2012 sec. 7
 allows any PDF for the measurand; its examples are normal). ``scale="linear"`` is available
 for quantities that may be zero or negative (model residuals) and then ``u`` is absolute.
+
+Budgets and degrees of freedom
+------------------------------
+:class:`Contribution` is one row of a GUM budget (JCGM 100:2008 H.1 layout: estimate, standard
+uncertainty, sensitivity coefficient, contribution, degrees of freedom, source);
+:func:`combine` applies the law of propagation (GUM eq. 10), :func:`effective_dof` the
+Welch-Satterthwaite formula (GUM eq. G.2b) and :func:`coverage_factor` the Student-t factor
+(GUM G.3) that makes a stated 95 % interval hold with few repeats. With ``dof`` the
+exceedance probability uses the same t distribution on the chosen scale.
 """
 
 from __future__ import annotations
@@ -166,6 +175,87 @@ def log_sigma(u_rel: float) -> float:
     return math.sqrt(math.log1p(u_rel * u_rel))
 
 
+@dataclass(frozen=True)
+class Contribution:
+    """One input of a GUM uncertainty budget (JCGM 100:2008, H.1 layout).
+
+    The output ``y`` is linearised at the estimates: ``u_i(y) = |c_i| u(x_i)`` with the
+    sensitivity coefficient ``c_i = dy/dx_i`` (GUM 5.1.3). A common factor that cancels in
+    the model (e.g. the sensor sensitivity in a ratio of two readings of one sensor) is
+    listed with ``c_i = 0``, so the budget shows what was left out and why.
+    """
+
+    name: str = param("-", "what the input is")
+    symbol: str = param("-", "its symbol in the model")
+    value: float = param("unit", "estimate x_i")
+    u: float = param("unit", "standard uncertainty u(x_i)")
+    unit: str = param("-", "unit of x_i and u(x_i)")
+    sensitivity: float = param("unit of y / unit", "sensitivity coefficient c_i = dy/dx_i")
+    dof: float = param("1", "degrees of freedom of u(x_i); inf: taken as exactly known")
+    kind: str = param("-", "'A' (from repeats) or 'B' (other information), GUM 4.2 / 4.3")
+    source: str = param("-", "where the value and its uncertainty come from")
+
+    def __post_init__(self) -> None:
+        require(math.isfinite(self.value), self, "value", "finite")
+        non_negative(self, "u")
+        require(math.isfinite(self.sensitivity), self, "sensitivity", "finite")
+        require(self.dof > 0, self, "dof", "> 0 (inf for exactly known)")
+        require(self.kind in ("A", "B"), self, "kind", "'A' or 'B'")
+
+    @property
+    def contribution(self) -> float:
+        """``u_i(y) = |c_i| u(x_i)``, unit of the output (GUM eq. 10 term)."""
+        return abs(self.sensitivity) * self.u
+
+
+def combine(rows: Iterable[Contribution]) -> float:
+    """Combined standard uncertainty ``u_c(y) = sqrt(sum (c_i u(x_i))^2)`` (GUM eq. 10).
+
+    First-order law of propagation for uncorrelated inputs.
+    """
+    return rss(*(r.contribution for r in rows))
+
+
+def effective_dof(rows: Iterable[Contribution], u_c: float | None = None) -> float:
+    """Welch-Satterthwaite ``nu_eff = u_c^4 / sum(u_i^4 / nu_i)`` (GUM eq. G.2b), 1.
+
+    ``inf`` when every contributing input is exactly known (Type B with ``dof = inf``) or
+    ``u_c`` is zero. ``u_c`` defaults to :func:`combine` of the rows.
+    """
+    rows = list(rows)
+    uc = combine(rows) if u_c is None else u_c
+    den = math.fsum(r.contribution**4 / r.dof for r in rows if math.isfinite(r.dof))
+    if uc == 0.0 or den == 0.0:
+        return math.inf
+    return uc**4 / den
+
+
+def coverage_factor(dof: float, p: float = 0.95) -> float:
+    """Coverage factor ``k_p = t_((1+p)/2)(nu)`` of a central interval of probability ``p``.
+
+    Student's t for ``dof`` degrees of freedom (GUM G.3.4); the normal quantile (1.960 at
+    95 %) for ``dof = inf``.
+
+    Examples
+    --------
+    >>> round(coverage_factor(math.inf), 3), round(coverage_factor(4), 3)
+    (1.96, 2.776)
+    """
+    if not 0.0 < p < 1.0:
+        raise ValueError(f"p = {p!r}: must be in (0, 1)")
+    if not dof > 0:
+        raise ValueError(f"dof = {dof!r}: must be > 0")
+    q = 0.5 + p / 2.0
+    return float(stats.norm.ppf(q) if math.isinf(dof) else stats.t.ppf(q, dof))
+
+
+def _sf(z: float, dof: float) -> float:
+    """``P(Z > z)`` of the standard normal (``dof = inf``) or Student's t."""
+    if not dof > 0:
+        raise ValueError(f"dof = {dof!r}: must be > 0")
+    return float(stats.norm.sf(z) if math.isinf(dof) else stats.t.sf(z, dof))
+
+
 def _z(value: float, u: float, limit: float, scale: Scale) -> float:
     """Standardised distance ``(limit - value) / sigma`` on the chosen scale."""
     if scale == "log":
@@ -181,7 +271,9 @@ def _z(value: float, u: float, limit: float, scale: Scale) -> float:
     return d / s
 
 
-def exceedance_probability(value: float, u: float, limit: float, *, scale: Scale = "log") -> float:
+def exceedance_probability(
+    value: float, u: float, limit: float, *, scale: Scale = "log", dof: float = math.inf
+) -> float:
     """Probability that the true value exceeds ``limit`` given a measurement, 1.
 
     ``P = 1 - Phi((ln(limit) - ln(value)) / sigma_ln)`` on the log scale (see the module
@@ -197,6 +289,11 @@ def exceedance_probability(value: float, u: float, limit: float, *, scale: Scale
         Its standard uncertainty, same unit.
     limit
         Tolerance (threshold) limit, same unit.
+    scale
+        ``"log"`` (lognormal measurand, ``u`` relative to ``value``) or ``"linear"``.
+    dof
+        Effective degrees of freedom of ``u`` (:func:`effective_dof`): Student's t in place
+        of the normal (GUM G.3), wider tails when ``u`` rests on few repeats.
 
     Examples
     --------
@@ -207,8 +304,7 @@ def exceedance_probability(value: float, u: float, limit: float, *, scale: Scale
     >>> exceedance_probability(5.0, 0.5, 5.0)
     0.5
     """
-    z = _z(value, u, limit, scale)
-    return float(stats.norm.sf(z))
+    return _sf(_z(value, u, limit, scale), dof)
 
 
 def acceptance_limit(
@@ -244,12 +340,18 @@ def acceptance_limit(
 
 
 def confident_exceedance(
-    value: float, u: float, limit: float, confidence: float, *, scale: Scale = "log"
+    value: float,
+    u: float,
+    limit: float,
+    confidence: float,
+    *,
+    scale: Scale = "log",
+    dof: float = math.inf,
 ) -> bool:
     """Decision rule: ``True`` (alarm) only when ``P(true > limit) >= confidence``."""
     if not 0.0 < confidence < 1.0:
         raise ValueError(f"confidence = {confidence!r}: must be in (0, 1)")
-    return exceedance_probability(value, u, limit, scale=scale) >= confidence
+    return exceedance_probability(value, u, limit, scale=scale, dof=dof) >= confidence
 
 
 def exceedance_probabilities(

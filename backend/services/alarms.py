@@ -5,11 +5,13 @@ Rules per axis (JSON, :data:`DEFAULT_RULES` until an engineer changes them):
 exceeded with probability >= ``confidence``; debounce ``n`` of ``m``, clear after ``k``),
 ``residual`` on the model residual rms of ``signal`` against ``factor`` x its rms in the
 reference calibration (the noise level), ``drift`` on fitted parameters that moved more than
-``relative`` from the reference with disjoint 95 % intervals.
+``relative`` from the reference by more than both calibrations' uncertainties explain
+(:func:`sim_core.calibration.significant_change`: ``|delta| > 1.96 sqrt(u_ref^2 + u^2)``).
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from sqlalchemy import select
@@ -20,7 +22,8 @@ from backend.models import Alarm, AlarmRules, ParameterSet, Result, SensorCheck,
 from backend.services import health, models
 from backend.services.comparison import COMPARISON
 from sim_core import failure_modes, uncertainty
-from sim_core.health import PLBCheck, sensor_health
+from sim_core.calibration import estimates, significant_change
+from sim_core.sensor_health import PLBCheck, sensor_health
 
 # Chosen defaults: 5x is Table 8-3's high wear, 3x the upper edge of normal; 3 of 5 records
 # keeps one noisy record from raising; a drift of 20 % in friction is well beyond what a
@@ -55,8 +58,9 @@ DEFAULT_RULES: dict[str, dict[str, Any]] = {
     },
     "drift": {
         "enabled": True,
-        # m_L: the full model's load; m_eq: the identified reduced model's whole inertia
-        "parameters": ["F_c", "sigma", "m_L", "m_eq"],
+        # m_L: the full model's load (when the trace tells it from J_M); J_total: the full
+        # model's whole inertia at the motor (always); m_eq: the reduced model's whole inertia
+        "parameters": ["F_c", "sigma", "m_L", "J_total", "m_eq"],
         "relative": 0.2,
         "severity": "warning",
     },
@@ -132,7 +136,14 @@ def evaluate(db: Database, axis_id: int) -> None:
             if not rule["enabled"]:
                 continue
             over = [
-                uncertainty.confident_exceedance(p["a"], p["u"], rule["limit"], rule["confidence"])
+                uncertainty.confident_exceedance(
+                    p["a"],
+                    p["u"],
+                    rule["limit"],
+                    rule["confidence"],
+                    # few records: Student's t, not the normal (null: infinite dof)
+                    dof=p.get("dof") or math.inf,
+                )
                 for p in points
             ]
             triggers = [p for p, o in zip(points, over, strict=True) if o][-rule["n"] :]
@@ -264,12 +275,14 @@ def _drift_rule(session: Session, axis_id: int, rule: dict[str, Any], doubtful: 
         )
         .order_by(ParameterSet.created_at, ParameterSet.id)
     ).all()
+    ref_est = _estimates(reference)
     for name in rule["parameters"]:
-        ref = reference.values.get(name)
-        if ref is None or not later:
+        if name not in ref_est or not later:
             continue
-        over = [_drifted(reference, s, name, rule["relative"]) for s in later]
+        over = [_drifted(ref_est[name], _estimates(s).get(name), rule["relative"]) for s in later]
         last = later[-1]
+        ref, u_ref = ref_est[name]
+        now, u_now = _estimates(last).get(name, (ref, 0.0))
         _apply(
             session,
             axis_id,
@@ -277,22 +290,42 @@ def _drift_rule(session: Session, axis_id: int, rule: dict[str, Any], doubtful: 
             {**rule, "n": 1, "m": 1, "k": 1},
             over,
             doubtful,
-            f"fitted {name} moved {100 * (last.values.get(name, ref) / ref - 1):+.0f} % "
-            f"from the reference",
+            f"fitted {name} moved {100 * (now / ref - 1):+.0f} % from the reference "
+            f"({abs(now - ref) / max(math.hypot(u_ref, u_now), 1e-300):.1f} x the combined "
+            "standard uncertainty of both calibrations)",
             {
                 "parameter_sets": [reference.id, last.id],
                 "uploads": [reference.upload_id, last.upload_id],
+                "values": [ref, now],
+                "stderr": [u_ref, u_now],
             },
             "drift",
-            name,
+            _DRIFT_SIGNAL_OF.get(name, name),
         )
 
 
-def _drifted(ref: ParameterSet, fit: ParameterSet, name: str, relative: float) -> bool:
-    a, b = ref.values.get(name), fit.values.get(name)
-    if a is None or b is None or a == 0:
+# Combined values have no entry in failure_modes' table: they show what their members show.
+_DRIFT_SIGNAL_OF = {"J_total": "J_M", "m_eq": "m_L"}
+
+
+def _estimates(pset: ParameterSet) -> dict[str, tuple[float, float]]:
+    """``name -> (value, standard uncertainty)`` of a parameter set: what its fit reports
+    with an uncertainty (:func:`sim_core.calibration.estimates`; a pair the trace could not
+    separate only as their combination), else the value and the half-width of its stored
+    95 % interval / 1.96."""
+    out = estimates(pset.fit or {})
+    for name, ci in (pset.ci or {}).items():
+        value = (pset.values or {}).get(name)
+        if name in out or value is None or not ci or None in ci:
+            continue
+        out[name] = (float(value), (float(ci[1]) - float(ci[0])) / (2 * 1.959963984540054))
+    return out
+
+
+def _drifted(ref: tuple[float, float], fit: tuple[float, float] | None, relative: float) -> bool:
+    """Moved by more than ``relative`` of the reference and significantly against both
+    calibrations' uncertainties."""
+    if fit is None or ref[0] == 0:
         return False
-    moved = abs(b / a - 1) > relative
-    ci_a, ci_b = ref.ci.get(name), fit.ci.get(name)
-    disjoint = bool(ci_a and ci_b and (ci_a[1] < ci_b[0] or ci_b[1] < ci_a[0]))
-    return moved and (disjoint or not (ci_a and ci_b))
+    moved = abs(fit[0] / ref[0] - 1) > relative
+    return moved and significant_change(ref[0], ref[1], fit[0], fit[1])

@@ -12,7 +12,9 @@ dB_AE (re 1 uV) and Vallen eu (1e-14 V^2 s) only in names that say so.
   position along the screw;
 - :mod:`~sim_core.ae.features`: :func:`compute_features`, all of the above for one record
   in one fast call (FFT-domain filter, numba passes in the private ``_kernels``), equal to
-  the small functions within stated tolerances (``tests/sim_core/test_ae_kernels.py``).
+  the small functions within stated tolerances (``tests/sim_core/test_ae_kernels.py``);
+- :mod:`~sim_core.ae.thesis_units`: the features in Table 7-3's conventions (MATLAB
+  ``trapz(x.^2)`` energy without ``1/fs``, kurtosis not excess).
 """
 
 from sim_core.ae.envelope import envelope, envelope_peaks
@@ -72,6 +74,7 @@ from sim_core.ae.statistics import (
     variance,
     window_samples,
 )
+from sim_core.ae.thesis_units import energy_to_thesis, kurtosis_to_thesis, to_table_7_3
 
 __all__ = [
     "BAND_HZ",
@@ -102,6 +105,7 @@ __all__ = [
     "empty_hits",
     "energy",
     "energy_eu",
+    "energy_to_thesis",
     "envelope",
     "envelope_peak_positions",
     "envelope_peaks",
@@ -110,6 +114,7 @@ __all__ = [
     "highpass",
     "hit_bounds",
     "iter_features",
+    "kurtosis_to_thesis",
     "max_rate_of_change",
     "mean",
     "nut_position",
@@ -124,6 +129,7 @@ __all__ = [
     "skewness",
     "snr",
     "std",
+    "to_table_7_3",
     "variance",
     "warm_up",
     "window_samples",

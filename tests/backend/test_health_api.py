@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import io
+from datetime import UTC, datetime, timedelta
 
 import httpx
 import numpy as np
 import pytest
 
+from sim_core.health import f_w_from_load_factor
 from tests.backend.test_ae_api import wait_done
 
 
@@ -75,6 +77,36 @@ def test_worn_records_are_high_wear_with_confident_exceedance(
     assert lf["upload_id"] == z_history["worn"][-1]
 
 
+def test_load_factor_budget_and_normal_work_in_the_health_payload(
+    client: httpx.Client, z_history: dict
+) -> None:
+    """The budget table adds up to the stated u (GUM eq. 10) and names every input; the
+    one-record worn captures take their repeatability from the 3 baseline records."""
+    health = client.get("/api/v1/machines/GEISS/axes/Z/health").json()
+    lf, budget = health["load_factor"], health["load_factor"]["budget"]
+    rows = {r["symbol"]: r for r in budget["rows"]}
+    assert {"RMS", "RMS_0", "k"} <= set(rows) and sum(s.startswith("K_") for s in rows) == 8
+    total = np.sqrt(sum(r["contribution"] ** 2 for r in rows.values()))
+    assert total == pytest.approx(lf["u"], rel=1e-9) and budget["u"] == pytest.approx(lf["u"])
+    assert sum(r["share"] for r in rows.values()) == pytest.approx(1.0)
+    assert rows["RMS"]["dof"] == 2 and "3 baseline records" in rows["RMS"]["source"]
+    assert rows["RMS_0"]["dof"] == 2 and rows["RMS_0"]["value"] == z_history["baseline"]["value"]
+    assert rows["k"]["sensitivity"] == 0.0 and rows["k"]["u"] == pytest.approx(0.0581)
+    assert rows["K_temperature"]["contribution"] == pytest.approx(0.081 * lf["value"])
+    assert rows["K_remounting"]["sensitivity"] == 0.0 and rows["K_remounting"]["dof"] is None
+    assert all(r["source"] for r in rows.values())
+    lo, hi = lf["interval_95"]
+    assert lo < lf["value"] < hi and 1.95 < lf["coverage_factor"] < 2.2
+    work = health["normal_work"]
+    (reason,) = work["reasons"]  # 10000 mm/min is fine, the AE is not
+    assert work["state"] == "flagged" and reason.startswith("AE ")
+    assert reason.endswith("x baseline above 2x")
+    assert work["counts"] == {"normal": 3, "flagged": 5, "unknown": 0}
+    assert work["limits"] == {"feed_mm_min": 30000.0, "load_factor": 2.0}
+    assert "8.1.4" in work["source"]
+    assert z_history["before"]["normal_work"]["state"] == "normal"
+
+
 def test_alarm_raised_after_debounce_explains_itself(client: httpx.Client, z_history: dict) -> None:
     alarms = [a for a in client.get("/api/v1/alarms").json() if a["axis"] == "Z"]
     sources = {a["source"]: a for a in alarms}
@@ -106,11 +138,51 @@ def test_trends_carry_baseline_and_threshold_bands(client: httpx.Client, z_histo
 
 
 def test_life_and_rul_appear_once_there_is_a_trend(client: httpx.Client, z_history: dict) -> None:
+    """Two named lives. Z has AE only: no duty (fatigue life empty), and a load factor
+    already past 5x: the wear forecast is overdue, its crossing before the request time."""
+    before = datetime.now(UTC)
     life = client.get("/api/v1/machines/GEISS/axes/Z/health").json()["life"]
-    assert life["C_a_N"] > 0
-    assert life["f_w"] == pytest.approx(1.5 + (6.0 - 5.0) / 5.0, rel=0.05)  # Table 8-3 knots
-    assert life["rul_h"] is not None  # the load factor trend is already past 5x
-    assert life["rul_h"] == 0.0
+    after = datetime.now(UTC)
+    fatigue, wear = life["fatigue"], life["wear_forecast"]
+    assert fatigue["status"] == "no_duty" and fatigue["consumed_fraction"] is None
+    assert fatigue["C_a_N"] > 0 and fatigue["standard"] == "ISO 3408-5"
+    assert fatigue["f_w_now"] == pytest.approx(1.5 + (6.0 - 5.0) / 5.0, rel=0.05)  # Table 8-3
+    assert wear["status"] == "overdue" and wear["overdue"] is True
+    assert wear["rul_h"] == 0.0 and wear["overdue_h"] > 0
+    now = datetime.fromisoformat(wear["now"])
+    assert before <= now <= after  # counted from the request, not from the last capture
+    assert datetime.fromisoformat(wear["crossing_date"]) < now
+    assert wear["captures"] == len(z_history["healthy"]) + len(z_history["worn"])
+    assert f"AE trend of {wear['captures']} captures to the 5x class" in wear["basis"]
+
+
+def test_each_demo_trace_spends_life_at_the_class_of_its_own_time(client: httpx.Client) -> None:
+    """Y1's demo traces (January, before any AE; July) against its monthly AE captures:
+    each duty record's f_w is that of the newest capture at or before its end."""
+    for u in client.get("/api/v1/uploads", params={"machine": "GEISS", "axis": "Y1"}).json():
+        wait_done(client, u["id"])
+    fatigue = client.get("/api/v1/machines/GEISS/axes/Y1/health").json()["life"]["fatigue"]
+    points = client.get("/api/v1/machines/GEISS/axes/Y1/trends", params={"feature": "a"})
+    captures = [
+        (datetime.fromisoformat(p["time"]), p["a"])
+        for p in points.json()["points"]
+        if p["a"] is not None and not p["spike"]
+    ]
+    assert fatigue["status"] == "ok" and fatigue["records"] >= 2
+    assert fatigue["records_before_first_class"] >= 1  # the January trace
+    for rec in fatigue["history"]:  # the newest records (other tests may add Y1 traces)
+        end = datetime.fromisoformat(rec["start"]) + timedelta(seconds=rec["duration_s"])
+        valid = [a for t, a in captures if t <= end]
+        expected = f_w_from_load_factor(valid[-1]) if valid else 1.0
+        assert rec["f_w"] == pytest.approx(expected, rel=1e-9), rec
+    if fatigue["f_w_now"] > 1.0:  # the January record at 1.0 keeps the mean below the newest
+        assert fatigue["f_w_m"] < fatigue["f_w_now"]
+    if fatigue["records"] == len(fatigue["history"]):
+        total = sum(r["consumed_fraction"] for r in fatigue["history"])
+        assert fatigue["consumed_fraction"] == pytest.approx(total, rel=1e-9)
+    assert (
+        fatigue["consumed_band"][0] <= fatigue["consumed_fraction"] <= fatigue["consumed_band"][1]
+    )
 
 
 def test_bad_baseline_and_rules_are_422(client: httpx.Client, z_history: dict) -> None:

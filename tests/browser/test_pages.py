@@ -115,7 +115,8 @@ def test_parameter_editor_rerun_changes_the_residual(server: Server, page: Any) 
 
 
 def test_ae_view_shows_the_trend_with_threshold_bands(server: Server, page: Any) -> None:
-    _, uploads = api_json(page, server, "/api/v1/uploads?limit=200")
+    wait_for_jobs(page, server)  # the trend counts processed captures only
+    _, uploads = api_json(page, server, "/api/v1/uploads?machine=GEISS&limit=200")
     ae = next(u for u in uploads if not u["kind"].endswith("trace") and u["axis"])
     status, trend = api_json(
         page, server, f"/api/v1/machines/GEISS/axes/{ae['axis']}/trends?feature=rms"

@@ -64,7 +64,8 @@ def baseline_view(b: Baseline) -> dict[str, Any]:
 @router.get("/health")
 def axis_health(machine: str, axis: str, session: ReadSessionDep) -> dict[str, Any]:
     """Current class (of the newest assessed record), its load factor with uncertainty and
-    exceedance probabilities, open alarms, sensor health, life consumed and RUL."""
+    exceedance probabilities, open alarms, sensor health, and the two lives: fatigue life
+    (ISO 3408-5) and the wear forecast (RUL to 5x, from the request time)."""
     row = _axis(session, machine, axis)
     points = health.axis_evaluations(session, row.id)
     judged = [p for p in points if "a" in p and not p["spike"]]
@@ -74,7 +75,6 @@ def axis_health(machine: str, axis: str, session: ReadSessionDep) -> dict[str, A
         .where(Alarm.axis_id == row.id, Alarm.status != "cleared")
         .order_by(Alarm.raised_at.desc())
     ).all()
-    f_w = float(last["f_w"]) if last else 1.0
     return {
         "machine": machine,
         "axis": axis,
@@ -83,18 +83,26 @@ def axis_health(machine: str, axis: str, session: ReadSessionDep) -> dict[str, A
         "load_factor": {
             "value": last["a"],
             "u": last["u"],
+            "u_rel": last.get("u_rel"),
+            "dof": last.get("dof"),
+            "coverage_factor": last.get("coverage_factor"),
+            "interval_95": last.get("interval_95"),
             "p_exceed": last["p_exceed"],
             "upload_id": last["upload_id"],
             "record": last["index"],
             "time": last["time"],
+            "budget": health.budget_view(last),
         }
         if last
         else None,
+        # thesis sec. 8.1.4: feed <= 30000 mm/min and AE <= 2x baseline
+        "normal_work": health.normal_work_summary(points),
         "records_assessed": len(judged),
         "spikes_excluded": sum(1 for p in points if p["spike"]),
         "alarms": [alarm_view(a) for a in open_alarms],
         "sensor": alarms.sensor_state(session, row.id),
-        "life": life.summary(session, row.id, points, f_w),
+        # two named lives: ISO 3408-5 fatigue and the AE wear forecast, RUL from the request
+        "life": life.summary(session, row, points, now=utcnow()).model_dump(mode="json"),
     }
 
 

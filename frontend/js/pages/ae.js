@@ -1,5 +1,6 @@
 // AE view: waveform (raw, filtered, envelope), spectrum with band energies, hits, features,
-// the RMS / energy trend with baseline and x2 / x3 / x5 bands, AE along the screw.
+// the RMS / energy trend with baseline and x2 / x3 / x5 bands, the axis health with the load
+// factor's uncertainty budget and the "normal work" rule, AE along the screw.
 import { api, optional, urls } from "../api.js";
 import { aeAlongScrew, interp, spectrumChart, trendChart, waveformChart } from "../charts.js";
 import { el, errorNotice, field, healthBadge, notice, num, section, select, table } from "../dom.js";
@@ -72,8 +73,7 @@ export async function render(root, ctx) {
     if (!upload.axis) return;
     const h = await optional(api.axisHealth(upload.machine, upload.axis)).catch(() => null);
     if (!h) { boxes.health.replaceChildren(notice("Health class and exceedance probability: no data yet.")); return; }
-    const p = h.load_factor?.p_exceed || {};
-    boxes.health.replaceChildren(el("p", {}, "class ", healthBadge(h.class), ` · load factor ${num(h.load_factor?.value, 3)} ± ${num(h.load_factor?.u, 2)} · P(> 2x) ${pct(p["2x"])}, P(> 3x) ${pct(p["3x"])}, P(> 5x) ${pct(p["5x"])}`));
+    boxes.health.replaceChildren(...healthSummary(h));
   };
 
   await Promise.all([
@@ -105,6 +105,45 @@ export async function render(root, ctx) {
 }
 
 const pct = (p) => (p === undefined || p === null ? "–" : `${num(100 * p, 3)} %`);
+
+/**
+ * The axis's newest assessed record: class, load factor with its 95 % interval, exceedance
+ * probabilities, the thesis's "normal work" rule, and the load factor's GUM budget table.
+ */
+export function healthSummary(h) {
+  const lf = h.load_factor;
+  const p = lf?.p_exceed || {};
+  const interval = lf?.interval_95 ? ` · 95 % interval ${num(lf.interval_95[0], 3)} … ${num(lf.interval_95[1], 3)} (k = ${num(lf.coverage_factor, 3)})` : "";
+  const out = [el("p", {}, "class ", healthBadge(h.class), ` · load factor ${num(lf?.value, 3)} ± ${num(lf?.u, 2)} (standard uncertainty)${interval} · P(> 2x) ${pct(p["2x"])}, P(> 3x) ${pct(p["3x"])}, P(> 5x) ${pct(p["5x"])}`)];
+  const w = h.normal_work;
+  if (w) {
+    const why = w.reasons?.length ? ` — ${w.reasons.join("; ")}` : "";
+    out.push(el("p", { id: "normal-work", "data-state": w.state }, el("strong", {}, `Normal work: ${w.state}`), why,
+      el("small", { class: "muted" }, ` (feed ≤ ${num(w.limits.feed_mm_min)} mm/min and AE ≤ ${num(w.limits.load_factor)}x baseline, ${w.source.split(":")[0]}; ${w.counts.normal} normal, ${w.counts.flagged} flagged, ${w.counts.unknown} unknown records)`)));
+  }
+  if (lf?.budget) out.push(budgetTable(lf.budget, lf));
+  return out;
+}
+
+/** The load factor's uncertainty budget (GUM H.1 layout): one row per input, then the total. */
+export function budgetTable(b, lf = {}) {
+  const unitOf = (r) => (r.unit === "1" ? "" : ` 1/${r.unit}`);  // dimensionless: no unit
+  const dof = (v) => (v === null ? "∞" : v > 1000 ? "> 1000" : num(v, 3));
+  const rows = table([
+    { label: "input", value: (r) => r.name }, { label: "symbol", value: (r) => r.symbol },
+    { label: "estimate", value: (r) => `${num(r.value, 4)} ${r.unit === "1" ? "" : r.unit}` },
+    { label: "u(xᵢ)", value: (r) => num(r.u, 3) },
+    { label: "sensitivity cᵢ", value: (r) => `${num(r.sensitivity, 3)}${unitOf(r)}` },
+    { label: "contribution |cᵢ|·u(xᵢ)", value: (r) => num(r.contribution, 3) },
+    { label: "share of u²", value: (r) => pct(r.share) }, { label: "dof", value: (r) => dof(r.dof) },
+    { label: "type", value: (r) => r.kind }, { label: "source", value: (r) => r.source },
+  ], b.rows, { class: "metrics", id: "lf-budget", rowAttrs: (r) => ({ "data-symbol": r.symbol }) });
+  const where = lf.upload_id !== undefined ? ` of record ${lf.record} of upload #${lf.upload_id}` : "";
+  return el("div", { id: "lf-budget-box" },
+    el("h3", {}, `Uncertainty budget of the load factor${where}`), rows,
+    el("p", { id: "lf-budget-total" }, `combined u = ${num(b.u, 3)} (${pct(b.u_rel)}), ν_eff = ${dof(b.dof)}, k = ${num(b.coverage_factor, 3)}, ${num(100 * b.confidence, 3)} % interval ${num(b.interval[0], 3)} … ${num(b.interval[1], 3)}`),
+    el("small", { class: "muted" }, b.law));
+}
 
 function hitTable(rec) {
   const hits = rec?.hits || [];
