@@ -2,15 +2,37 @@
 
 The model of an axis is driven by the trace's setpoint (:func:`~sim_core.residuals.replay`)
 and chosen parameters are moved until the residuals ``measured - model``, each divided by its
-signal's noise level, are least (``scipy.optimize.least_squares``, trust-region reflective,
-on parameters scaled by their start values). A signal the model cannot explain down to its
-noise is weighted by the misfit left instead (re-weighted over up to ``PASSES`` fits).
-Confidence intervals come from the Jacobian at the solution, ``cov = s^2 (J^T J)^-1``, with
-``s^2`` taken per signal and widened for correlated residuals
-(:func:`~sim_core.identifiability.covariance`).
+signal's noise level, are least. A signal the model cannot explain down to its noise is
+weighted by the misfit left instead (re-weighted as the fit goes, up to ``PASSES`` times).
+How the fit is made to converge -- ideal encoders in the fitted model, parameters in units of
+their standard error, Levenberg-Marquardt with Broyden updates, a stopping rule on the cost
+checked with a fresh Jacobian, restarts where it did not converge -- is in
+:mod:`sim_core._calibration_fit`.
 
-Parameters are addressed by the flat names of :func:`~sim_core.simulation.parameter_names`.
-Re-fitting later traces with the same ``params`` shows the drift of each one over time.
+What the result claims
+----------------------
+* Intervals (:mod:`sim_core._calibration_stats`): the covariance from the Jacobian at the
+  converged point and the residual left there (batch means: heteroscedastic, correlated
+  residuals; :func:`~sim_core.identifiability.batch_means_covariance`) plus what the
+  encoder quantisation, left out of the fitted model, does to the estimate (a linearised
+  bootstrap over the unknown phase of the grating). Where an interval spans more than
+  ``PROFILE_REL`` of its value the real cost is checked at its ends; where it is not
+  quadratic there the interval is the profile one (``intervals``).
+* Motor and load inertia that the trace cannot tell apart (one refused by the selection,
+  or after the fit a variance inflation above ``VIF_MAX`` or a standard error above
+  ``POST_REL_SE_MAX``) are fitted as one, their total at the motor ``J_total``, with their
+  split kept as in the start model; ``combined`` says so and gives ``J_total`` with its
+  interval (also when both are fitted separately).
+* Candidates the trace cannot inform are not fitted but kept at their start values, with
+  the reason (``fixed``): at the start by the a priori selection
+  (:func:`~sim_core.identifiability.select_identifiable`), after the fit when their
+  standard error exceeds ``POST_REL_SE_MAX``.
+* Convergence: ``converged``, ``cost_initial`` / ``cost`` and ``convergence`` (status,
+  model runs, rounds, the decrease still promised, whether the cap was hit, restarts).
+
+Parameters are addressed by the flat names of :func:`~sim_core.simulation.parameter_names`
+(``J_total`` for the inertia pair fitted as one). A drift between two calibrations is a
+change beyond both their uncertainties (:func:`significant_change` on :func:`estimates`).
 """
 
 from __future__ import annotations
@@ -18,26 +40,49 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy import optimize, stats
 
-from .identifiability import (
-    DIFF_STEP,
-    RESOLUTION,
-    covariance,
-    forward_jacobian,
-    noise_level,
-    select_identifiable,
+from ._calibration_fit import MAX_NFEV, Problem, Reweight, at_bound, converge
+from ._calibration_params import TOTAL, ParameterMap
+from ._calibration_params import tied as _overrides  # noqa: F401  (tests, old callers)
+from ._calibration_select import (
+    POST_REL_SE_MAX,
+    RESTARTS,
+    State,
+    check_params,
+    fixed_why,
+    merge_columns,
+    restart,
+    revise,
+    select,
 )
+from ._calibration_stats import PROFILE_REL, summarise
+from ._calibration_trace import FIT_SIGNALS, Meter, Progress, real_rms
+from ._calibration_trace import detect_feedforward as _detect_feedforward
+from ._calibration_trace import fit_signals as _fit_signals
+from .identifiability import RESOLUTION, noise_level
 from .machines import Axis
-from .residuals import json_safe, replay
-from .results import SimulationError
+from .residuals import json_safe
 from .simulation import with_overrides
+
+__all__ = [
+    "CANDIDATES",
+    "FIT_SIGNALS",
+    "MODEL_VERSION",
+    "POST_REL_SE_MAX",
+    "PROFILE_REL",
+    "CalibrationResult",
+    "calibrate",
+    "estimates",
+    "model_fingerprint",
+    "parameter_values",
+    "significant_change",
+]
 
 MODEL_VERSION = "axiswatch-drive-1"
 """Version of the reference model a calibration was made with; bump it whenever the kernel,
@@ -55,16 +100,10 @@ gains are left out (pass them in ``params`` to fit them): on a positioning trace
 acts like the inertia (variance inflation ~50 against ``J_M``), so they are taken as set on
 the drive."""
 
-FIT_SIGNALS = ("x_L", "x_M", "e", "v_L", "w_M", "i_q", "tau_M", "tau_ref")
-"""Measured signals a calibration fits (any subset present)."""
-
-PASSES = 3
-"""At most this many least-squares fits, each re-weighting the signals by the misfit left."""
-
-_NON_NEGATIVE = ("F_c", "F_s", "sigma", "T_f", "B_M", "k_Td", "F_gw0", "mu_gw", "c_gw")
-_BOUND = 10.0  # parameters may move within [1/10, 10] x their initial value (friction: [0, 10])
-
-Progress = Callable[[float, str], None]
+PASSES = 8
+"""The signals' weights are set at most this many times: at the start (by the misfit of the
+start model where it is above the noise) and again during the fit whenever the misfit left
+has moved by more than 25 % (no extra model runs: the cost is re-weighted in place)."""
 
 
 def model_fingerprint() -> str:
@@ -117,16 +156,23 @@ def parameter_values(axis: Axis) -> dict[str, float]:
 class CalibrationResult:
     """Fitted parameters of one axis on one trace, SI, by flat name.
 
-    ``values`` fitted, ``initial`` the start, ``stderr`` standard errors, ``ci95`` 95 %
-    intervals ``(lo, hi)``; ``cost = 0.5 sum(r^2)`` of the noise-weighted residuals at the
-    solution; ``residual_rms`` (and ``residual_rms_initial``) per signal in its SI unit;
-    ``noise`` each signal's noise level and ``weights`` the level it was finally weighted
-    by (its noise, or the misfit the model could not remove if larger); ``selection`` why
-    each candidate was or was not fitted (empty when ``params`` were given); ``overrides``
-    what to pass to ``with_overrides`` for the calibrated model (``axis``), with a tied
-    ``F_s`` and the ``detected`` speed-feedforward setting if it was changed; ``at_bound``
-    the parameters the fit pushed to a bound (``[1/10, 10]`` x start): a sign that the
-    model cannot explain the trace, or that the start was far off.
+    ``values`` fitted (``J_total``: motor and load inertia fitted as one, the whole inertia
+    at the motor, kg m^2), ``initial`` the start, ``stderr`` standard errors, ``ci95`` 95 %
+    intervals ``(lo, hi)`` (``intervals`` says per parameter whether the linearised (Wald)
+    interval held against the real cost or the profile one is given); ``combined`` the total
+    inertia with its interval, which members it stands for and why; ``fixed`` the candidates
+    kept at their start values and why; ``cost = 0.5 sum(r^2)`` of the noise-weighted
+    residuals at the solution (``cost_initial`` at the start, same weights); ``converged``
+    and ``convergence`` how the fit stopped; ``residual_rms`` per signal in its SI unit of
+    the calibrated axis with its encoders (rms over the quantisation phases replayed),
+    ``residual_rms_initial`` of the start model (ideal encoders); ``noise`` each signal's
+    noise level and ``weights`` the level it was finally weighted by (its noise, or the
+    misfit the model could not remove if larger); ``selection`` why each candidate was or
+    was not fitted (empty when ``params`` were given); ``overrides`` what to pass to
+    ``with_overrides`` for the calibrated model (``axis``), with a tied ``F_s``, the inertia
+    members and the ``detected`` speed-feedforward setting if it was changed; ``at_bound``
+    the parameters the fit pushed to a bound (``[1/10, 10]`` x start): a sign that the model
+    cannot explain the trace, or that the start was far off. ``success`` is ``converged``.
     """
 
     axis: Axis = field(repr=False)
@@ -150,6 +196,12 @@ class CalibrationResult:
     message: str
     selection: dict[str, dict[str, Any]]
     overrides: dict[str, float]
+    converged: bool = False
+    cost_initial: float = math.nan
+    convergence: dict[str, Any] = field(default_factory=dict)
+    combined: dict[str, dict[str, Any]] = field(default_factory=dict)
+    fixed: dict[str, dict[str, Any]] = field(default_factory=dict)
+    intervals: dict[str, dict[str, Any]] = field(default_factory=dict)
     model_version: str = MODEL_VERSION
     model_fingerprint: str = field(default_factory=model_fingerprint)
 
@@ -167,6 +219,12 @@ class CalibrationResult:
                     "correlation": self.correlation,
                     "overrides": self.overrides,
                     "cost": self.cost,
+                    "cost_initial": self.cost_initial,
+                    "converged": self.converged,
+                    "convergence": self.convergence,
+                    "combined": self.combined,
+                    "fixed": self.fixed,
+                    "intervals": self.intervals,
                     "residual_rms": self.residual_rms,
                     "residual_rms_initial": self.residual_rms_initial,
                     "noise": self.noise,
@@ -186,182 +244,49 @@ class CalibrationResult:
         )
 
 
-def _overrides(initial: Mapping[str, float], values: Mapping[str, float]) -> dict[str, float]:
-    """Overrides for ``values``; a fitted Coulomb level drags an unfitted Stribeck level
-    along (keeping ``F_s / F_c``), a fitted one is kept ``>= F_c``."""
-    out = dict(values)
-    if "F_c" in out and "F_s" in initial:
-        if "F_s" in out:
-            out["F_s"] = max(out["F_s"], out["F_c"])
-        elif initial["F_c"] > 0.0:
-            out["F_s"] = out["F_c"] * initial["F_s"] / initial["F_c"]
-        else:
-            out["F_s"] = max(initial["F_s"], out["F_c"])
+Z_DRIFT = 1.959963984540054
+"""Two-sided 95 % normal quantile: a drift is reported beyond it (:func:`significant_change`)."""
+
+
+def significant_change(
+    before: float, u_before: float, after: float, u_after: float, *, z: float = Z_DRIFT
+) -> bool:
+    """Whether a fitted value moved by more than two calibrations' uncertainties explain.
+
+    ``|after - before| > z sqrt(u_before^2 + u_after^2)`` (the two fits are of independent
+    traces, so their errors add in quadrature; GUM eq. 10). A value without a finite
+    standard uncertainty never counts as changed: what cannot be told is not reported.
+
+    Examples
+    --------
+    >>> significant_change(40.0, 0.5, 52.0, 0.6)  # friction +30 %, known to ~1.5 %
+    True
+    >>> significant_change(1.70e8, 0.2e8, 1.45e8, 0.1e8)  # -15 % inside 2 x 22 %
+    False
+    """
+    vals = (before, u_before, after, u_after)
+    if not all(isinstance(v, int | float) and math.isfinite(v) for v in vals):
+        return False
+    return abs(after - before) > z * math.hypot(u_before, u_after)
+
+
+def estimates(fit: CalibrationResult | Mapping[str, Any]) -> dict[str, tuple[float, float]]:
+    """``name -> (value, standard uncertainty)`` of what a calibration reports with an
+    uncertainty: its fitted values and its ``combined`` ones (``J_total``). Takes a
+    :class:`CalibrationResult` or its payload (the stored form; also the reduced
+    identification's, which has ``values`` and ``stderr``). Members of an inertia pair fitted
+    as one are not among them: the trace did not tell them apart."""
+    p = fit.to_payload() if isinstance(fit, CalibrationResult) else fit
+    values, stderr = p.get("values") or {}, p.get("stderr") or {}
+    out = {
+        n: (float(values[n]), float(stderr[n]))
+        for n in stderr
+        if isinstance(values.get(n), int | float) and isinstance(stderr[n], int | float)
+    }
+    for n, c in (p.get("combined") or {}).items():
+        if isinstance(c.get("value"), int | float) and isinstance(c.get("stderr"), int | float):
+            out[n] = (float(c["value"]), float(c["stderr"]))
     return out
-
-
-def _fit_signals(axis: Axis, measured: Mapping[str, np.ndarray]) -> list[str]:
-    """Measured signals to fit, without duplicates: ``x_L`` (``x_M`` on a motor-encoder
-    axis) is the same measurement as ``e`` and is dropped then; of the torque-producing
-    signals only the first of ``i_q``, ``tau_M``, ``tau_ref`` is kept (the drive computes
-    ``tau_M`` from ``i_q``; the current loop makes ``i_q`` follow ``tau_ref``)."""
-    sig = [s for s in FIT_SIGNALS if s in measured]
-    pos = "x_L" if axis.params.encoder.direct else "x_M"
-    if "e" in sig and pos in sig:
-        sig.remove(pos)
-    for torque in ("tau_M", "tau_ref"):
-        if torque in sig and any(s in sig for s in ("i_q", "tau_M") if s != torque):
-            sig.remove(torque)
-    if not sig:
-        raise ValueError(f"measured: none of the fitted signals {FIT_SIGNALS} is present")
-    return sig
-
-
-class _Problem:
-    """Noise-weighted residuals as a function of the scaled parameters ``u = p / scale``."""
-
-    def __init__(
-        self,
-        axis: Axis,
-        t: np.ndarray,
-        x_ref: np.ndarray,
-        meas: Mapping[str, np.ndarray],
-        noise: Mapping[str, float],
-        x_start: float,
-        initial: Mapping[str, float],
-        on_eval: Callable[[], None],
-    ) -> None:
-        self.axis, self.t, self.x_ref, self.x_start = axis, t, x_ref, x_start
-        self.meas, self.noise, self.initial, self.on_eval = meas, noise, initial, on_eval
-        self.n_eval = 0
-        self.penalty: float | None = None
-
-    def model(self, values: Mapping[str, float]) -> dict[str, np.ndarray]:
-        ax = with_overrides(self.axis, _overrides(self.initial, values))
-        res = replay(ax, self.t, self.x_ref, x_start=self.x_start)
-        return {s: res.signal(s) for s in self.meas}
-
-    def residuals(self, names: Sequence[str], scale: np.ndarray, u: np.ndarray) -> np.ndarray:
-        self.n_eval += 1
-        self.on_eval()
-        values = _values(names, scale, u)
-        try:
-            mod = self.model(values)
-        except (SimulationError, ValueError):
-            # a trial point outside the stable / valid region: a big, flat cost sends the
-            # trust region back; the residual length stays fixed as least_squares needs
-            m = sum(v.size for v in self.meas.values())
-            return np.full(m, self.penalty if self.penalty is not None else 1e6)
-        r = np.concatenate([(self.meas[s] - mod[s]) / self.noise[s] for s in self.meas])
-        if self.penalty is None:
-            self.penalty = 10.0 * float(np.max(np.abs(r))) + 1.0
-        return r
-
-
-def _values(names: Sequence[str], scale: np.ndarray, u: np.ndarray) -> dict[str, float]:
-    """SI values of the scaled parameters ``u``: ``p = u scale``, except that with both
-    ``F_c`` and ``F_s`` fitted ``u`` of ``F_s`` scales the ratio ``F_s / F_c`` (so the
-    bound ``F_s >= F_c`` is a box bound and a worn nut's common rise is one direction)."""
-    v = {n: float(x) for n, x in zip(names, u * scale, strict=True)}
-    if "F_c" in v and "F_s" in v:
-        i, c = names.index("F_s"), names.index("F_c")
-        v["F_s"] = float(u[i] * scale[i] / scale[c] * v["F_c"])
-    return v
-
-
-def _values_jacobian(names: Sequence[str], scale: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """``d p / d u`` of :func:`_values` (carries the covariance from ``u`` to SI)."""
-    G = np.diag(scale.astype(float))
-    if "F_c" in names and "F_s" in names:
-        i, c = names.index("F_s"), names.index("F_c")
-        G[i, i] = scale[i] * u[c]
-        G[i, c] = u[i] * scale[i]
-    return G
-
-
-def _bounds(names: Sequence[str], initial: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
-    """Box bounds on ``u``: within ``[1/_BOUND, _BOUND]`` of the start (friction down to 0);
-    ``F_s`` never below ``F_c``."""
-    lo = np.array([0.0 if p in _NON_NEGATIVE else 1.0 / _BOUND for p in names])
-    hi = np.full(len(names), _BOUND)
-    if "F_s" in names and initial["F_s"] > 0.0:
-        lo[names.index("F_s")] = initial["F_c"] / initial["F_s"]  # ratio or value >= F_c
-    return lo, hi
-
-
-def _select(
-    prob: _Problem, cands: Sequence[str], initial: Mapping[str, float]
-) -> tuple[list[str], dict[str, dict[str, Any]]]:
-    """The identifiable candidates, from the Jacobian at the start (one run per candidate)."""
-    scale = np.array([initial[c] for c in cands])
-    u0 = np.ones(len(cands))
-
-    def f(u: np.ndarray) -> np.ndarray:
-        return prob.residuals(cands, scale, u)
-
-    return select_identifiable(forward_jacobian(f, u0, f(u0)), cands)
-
-
-def _detect_feedforward(
-    axis: Axis,
-    t: np.ndarray,
-    x_ref: np.ndarray,
-    meas: Mapping[str, np.ndarray],
-    noise: Mapping[str, float],
-    x0: float,
-) -> tuple[Axis, dict[str, float]]:
-    """``axis`` with the speed feedforward setting that replays ``meas`` better."""
-
-    def score(ax: Axis) -> float:
-        res = replay(ax, t, x_ref, x_start=x0)
-        return sum(
-            v.size * math.log(max(float(np.sqrt(np.mean((v - res.signal(s)) ** 2))), noise[s]))
-            for s, v in meas.items()
-        )
-
-    now = float(axis.config.position.speed_feedforward)
-    other = with_overrides(axis, {"speed_feedforward": 1.0 - now})
-    try:
-        better = score(other) < score(axis)
-    except SimulationError:
-        better = False
-    return (other, {"speed_feedforward": 1.0 - now}) if better else (axis, {})
-
-
-def _at_bound(
-    names: Sequence[str], u: np.ndarray, lo: np.ndarray, hi: np.ndarray
-) -> tuple[str, ...]:
-    """Parameters within 1e-4 of the box width from a bound (trust-region reflective keeps
-    its iterates strictly inside, so exact equality never happens)."""
-    tol = 1e-4 * (hi - lo)
-    inside = (lo + tol < u) & (u < hi - tol)
-    return tuple(p for p, ok in zip(names, inside, strict=True) if not ok)
-
-
-class _Meter:
-    """Progress of one calibration: the identifiability step fills the first 10 %, the fit
-    approaches 95 % (``1 - exp(-k / (8 (n + 1)))``: a fit takes about 5-15 Jacobians)."""
-
-    def __init__(self, progress: Progress | None, n_select: int) -> None:
-        self.progress, self.n_select = progress, n_select
-        self.k, self.n_fit = 0, 0
-
-    def fit(self, n_params: int) -> None:
-        self.k, self.n_fit = 0, n_params
-
-    def tick(self) -> None:
-        self.k += 1
-        if self.progress is None:
-            return
-        if self.n_fit == 0:
-            self.progress(0.1 * self.k / self.n_select, f"identifiability: simulation {self.k}")
-        else:
-            f = 0.1 + 0.85 * (1.0 - math.exp(-self.k / (8.0 * (self.n_fit + 1))))
-            self.progress(f, f"least squares: simulation {self.k}")
-
-    def done(self, n_steps: int, cost: float) -> None:
-        if self.progress is not None:
-            self.progress(1.0, f"done: {n_steps} least-squares steps, cost {cost:.4g}")
 
 
 def calibrate(
@@ -374,8 +299,9 @@ def calibrate(
     x_start: float | None = None,
     progress: Progress | None = None,
     noise: Mapping[str, float] | None = None,
-    max_nfev: int = 40,
+    max_nfev: int = MAX_NFEV,
     detect_feedforward: bool = True,
+    restarts: int = RESTARTS,
 ) -> CalibrationResult:
     """Fit parameters of ``axis`` so that the model replays ``measured`` best.
 
@@ -388,11 +314,13 @@ def calibrate(
     measured : mapping
         Signal name -> array on ``t`` (SI), names of ``FIT_SIGNALS``; others are ignored.
     params : sequence of str, optional
-        Flat parameter names to fit. Default: the identifiable ``CANDIDATES`` of the axis
-        kind on this trace -- a forward selection, most sensitive first, keeping a
-        candidate when the a priori relative standard error of every chosen parameter
-        stays <= ``REL_SE_MAX`` and every variance inflation factor <= ``VIF_MAX``
-        (costs one simulation per candidate).
+        Flat parameter names to fit (``J_total``: motor and load inertia as one). Default:
+        the identifiable ``CANDIDATES`` of the axis kind on this trace -- a forward
+        selection, most sensitive first, keeping a candidate when the a priori relative
+        standard error of every chosen parameter stays <= ``REL_SE_MAX`` and every
+        variance inflation factor <= ``VIF_MAX`` (costs one simulation per candidate);
+        after the fit, those with a standard error above ``POST_REL_SE_MAX`` are fixed.
+        Either way an inertia pair the trace cannot separate is fitted as ``J_total``.
     x_start : float, optional
         Start position, m | rad; default the first measured position (``x_L``, ``x_M`` or
         ``x_ref - e``), else ``x_ref[0]``.
@@ -401,13 +329,16 @@ def calibrate(
     noise : mapping, optional
         Noise standard deviation per signal (SI); default :func:`noise_level` of each.
     max_nfev : int
-        At most this many least-squares steps per pass (each costs ``1 + len(params)``
-        simulations); at most ``PASSES`` passes.
+        Safety cap on the trial runs of one fit, Jacobians not counted (a fit stops by its
+        tolerances long before; hitting the cap is reported as not converged).
     detect_feedforward : bool
         Replay the trace with the speed feedforward of ``axis`` on and off and keep the
         setting that explains it better (``sum_k n_k log(max(rms_k, noise_k))`` over the
         signals): it changes the following error by the whole ``v / kv`` lag, which no
         fitted parameter can make up. The choice is in ``overrides`` and ``detected``.
+    restarts : int
+        Restarts from points 3 standard errors off when the fit did not converge or ended at
+        a bound; the best (converged first, then lowest cost) is kept.
 
     Raises
     ------
@@ -433,94 +364,107 @@ def calibrate(
             x_start = float(x_ref[0] - np.asarray(measured["e"])[0])
     x0 = float(x_ref[0]) if x_start is None else float(x_start)
     detected: dict[str, float] = {}
+    r_start = None
     if detect_feedforward and not (params and "speed_feedforward" in params):
-        axis, detected = _detect_feedforward(axis, t, x_ref, meas, sigma, x0)
-    allv = parameter_values(axis)
-    cands = list(params) if params is not None else list(CANDIDATES[axis.kind])
-    unknown = [p for p in cands if p not in allv]
-    if unknown:
-        raise ValueError(f"params: unknown parameters {unknown} for axis {axis.name}")
-    if len(set(cands)) != len(cands) or not cands:
-        raise ValueError(f"params: {cands!r} must be distinct, at least one")
-    zero = [p for p in cands if allv[p] == 0.0]
-    if zero and params is not None:
-        raise ValueError(
-            f"params: {zero} are 0 in the start model; give them a non-zero start value "
-            "(with_overrides): parameters are fitted relative to it"
-        )
-    cands = [p for p in cands if p not in zero]
-    initial = dict(allv)
+        axis, detected, r_start = _detect_feedforward(axis, t, x_ref, meas, sigma, x0)
+    kind = axis.kind
+    initial = parameter_values(axis)
+    if params is not None:
+        cands = check_params(params, initial, axis)
+        zero: list[str] = []
+    else:
+        zero = [p for p in CANDIDATES[kind] if initial[p] == 0.0]
+        cands = [p for p in CANDIDATES[kind] if p not in zero]
 
-    meter = _Meter(progress, len(cands) + 1 if params is None else 0)
-    prob = _Problem(axis, t, x_ref, meas, sigma, x0, initial, meter.tick)
+    meter = Meter(progress, len(cands) + 1)
+    prob = Problem(axis, t, x_ref, meas, sigma, x0, meter.tick)
+    pm_c = ParameterMap(tuple(cands), initial, kind)
+    u_c = np.ones(len(cands))
+    if r_start is not None:
+        prob.remember(pm_c, u_c, r_start)
+    r0 = prob.raw(pm_c, u_c)
+    if r0 is None:
+        raise ValueError(f"calibrate: the start model of axis {axis.name} fails on this trace")
+    J_c = prob.jacobian(pm_c, u_c, r0)
     selection: dict[str, dict[str, Any]] = {}
+    merged = ""
+    fixed: dict[str, dict[str, Any]] = {}
     if params is None:
-        cands, selection = _select(prob, cands, initial)
+        names, selection, merged = select(J_c / prob.w[:, None], cands, kind, initial)
         for p in zero:
             selection[p] = {"decision": "zero in the start model"}
-        if not cands:
+        if not names:
             raise ValueError("calibrate: no candidate parameter is identifiable from this trace")
-    meter.fit(len(cands))
-    names = tuple(cands)
-    scale = np.array([initial[p] for p in names])  # u = p / scale, 1 at the start
-    lo, hi = _bounds(names, initial)
-    splits = np.cumsum([v.size for v in meas.values()])[:-1]
-
-    def f(u: np.ndarray) -> np.ndarray:
-        return prob.residuals(names, scale, u)
-
-    def rms(r: np.ndarray) -> dict[str, float]:
-        parts = zip(meas, np.split(r, splits), strict=True)
-        return {s: float(np.sqrt(np.mean((p * prob.noise[s]) ** 2))) for s, p in parts}
-
+        fixed = {
+            p: {"value": initial[p], "why": fixed_why(d)}
+            for p, d in selection.items()
+            if d["decision"] not in ("fitted", f"combined into {TOTAL}")
+        }
+        cols, Jm = merge_columns(J_c, cands, kind) if TOTAL in names else (cands, J_c)
+        J0 = Jm[:, [cols.index(n) for n in names]]
+    else:
+        names, J0 = list(cands), J_c
+    meter.fit(len(names))
+    pmap = ParameterMap(tuple(names), initial, kind)
     u = np.ones(len(names))
-    rms_init = rms(f(u))
-    # weight by the noise, or by the misfit the model cannot remove where that is larger
-    # (re-weighted from fit to fit): a signal the model cannot explain down to its noise
-    # must not buy a little less error there with a lot more everywhere else
-    weights = {s: max(sigma[s], rms_init[s]) for s in meas}
-    for _ in range(PASSES):
-        prob.noise, prob.penalty = weights, None
-        fit = optimize.least_squares(
-            f, u, bounds=(lo, hi), method="trf", diff_step=DIFF_STEP, x_scale=1.0, max_nfev=max_nfev
-        )
-        u = fit.x
-        achieved = rms(fit.fun)
-        new = {s: max(sigma[s], achieved[s]) for s in meas}
-        if all(abs(math.log(new[s] / weights[s])) < math.log(1.25) for s in meas):
-            break
-        weights = new
-    G = _values_jacobian(names, scale, fit.x)
-    cov = G @ covariance(np.asarray(fit.jac), fit.fun, splits, len(names)) @ G.T
-    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        corr = np.where(np.outer(sd, sd) > 0.0, cov / np.outer(sd, sd), 0.0)
-    se = dict(zip(names, sd.tolist(), strict=True))
-    q = float(stats.t.ppf(0.975, max(fit.fun.size - len(names), 1)))
-    values = _values(names, scale, fit.x)
+    rms_start = prob.rms(r0)
 
-    meter.done(fit.nfev, float(fit.cost))
-    over = {**detected, **_overrides(initial, values)}
+    prob.set_weights({s: max(sigma[s], rms_start[s]) for s in meas})
+    reweight = Reweight(prob, sigma, PASSES - 1)
+    first = converge(prob, pmap, u, r0, J0, reweight=reweight, max_nfev=max_nfev)
+    st = State(pmap, first, axis, merged, fixed)
+    # what the trace cannot inform is settled first: a fit that did not converge because a
+    # parameter is free to wander is not restarted, it loses the parameter
+    revise(prob, st, params is None, max_nfev)
+    restart(prob, st, restarts, max_nfev)
+    fit, pmap = st.fit, st.pmap
+    cov_r, cov_q = st.covariances(prob)
+    stats_ = summarise(prob, pmap, fit, cov_r, cov_q, st.merged)
+    over = {**detected, **pmap.overrides(fit.u)}
+    real = with_overrides(axis, over)
+    rms_end = st.rms_real or real_rms(prob, real)
+    meter.done(fit)
+    convergence = {
+        "converged": fit.converged,
+        "status": fit.status,
+        "message": fit.message,
+        "rounds": fit.rounds,
+        "hit_cap": fit.capped,
+        "predicted_decrease": fit.predicted,
+        # the model's own roughness at the Jacobian's steps (noise units): where the cost is
+        # only known to ~roughness^2 / 2, convergence is judged against that
+        "roughness": fit.roughness,
+        "cost_start": fit.cost_start,
+        "cost": fit.cost,
+        "restarts": st.restarts,
+        "n_evaluations": prob.n_eval,
+    }
     return CalibrationResult(
-        axis=with_overrides(axis, over),
+        axis=real,
         overrides=over,
-        params=names,
-        values=values,
-        initial={p: initial[p] for p in names},
-        stderr=se,
-        ci95={p: (values[p] - q * se[p], values[p] + q * se[p]) for p in names},
-        correlation=corr,
-        cost=float(fit.cost),
-        residual_rms=achieved,
-        residual_rms_initial=rms_init,
-        noise=sigma,
-        weights=dict(prob.noise),
-        detected=detected,
-        at_bound=_at_bound(names, fit.x, lo, hi),
+        params=pmap.names,
+        values=stats_["values"],
+        initial={p: pmap.start(p) for p in pmap.names},
+        stderr=stats_["stderr"],
+        ci95=stats_["ci95"],
+        correlation=stats_["correlation"],
+        cost=fit.cost,
+        cost_initial=fit.cost_start,
+        residual_rms=rms_end,
+        residual_rms_initial=rms_start,
+        noise=dict(sigma),
+        weights=dict(prob.weights),
+        detected=dict(detected),
+        at_bound=at_bound(pmap, fit.u),
         signals=tuple(sig),
         n_samples=int(t.size),
         n_evaluations=prob.n_eval,
-        success=bool(fit.success),
-        message=str(fit.message),
+        success=fit.converged,
+        converged=fit.converged,
+        message=fit.message if fit.converged else f"not converged: {fit.message}",
+        convergence=convergence,
+        combined=stats_["combined"],
+        fixed=st.fixed,
+        intervals=stats_["intervals"],
         selection=selection,
     )

@@ -9,7 +9,7 @@ variance inflation factor of its Jacobian column).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -21,10 +21,6 @@ standard error (a priori, jointly with the parameters already chosen)."""
 VIF_MAX = 20.0
 """... and its effect is not nearly a combination of the others': variance inflation factor
 ``(C^-1)_ii`` of the normalised Jacobian columns at most this (R^2 <= 0.95)."""
-
-DIFF_STEP = 0.01
-"""Relative finite-difference step of the Jacobian: large enough to step over the encoder
-quantisation inside the loop, which makes the residual piecewise constant at tiny steps."""
 
 RESOLUTION = {
     "x_L": (1e-9, 1e-8),
@@ -64,20 +60,6 @@ def noise_level(x: np.ndarray, floor: float = 0.0) -> float:
     return max(1.4826 * mad / math.sqrt(70.0), floor, 1e-9 * float(np.max(np.abs(x))), 1e-300)
 
 
-def forward_jacobian(
-    f: Callable[[np.ndarray], np.ndarray], u: np.ndarray, r0: np.ndarray
-) -> np.ndarray:
-    """Forward-difference Jacobian of ``f`` at ``u`` (``r0 = f(u)``), relative step
-    ``DIFF_STEP``; one evaluation per column."""
-    J = np.empty((r0.size, u.size))
-    for i in range(u.size):
-        h = DIFF_STEP * max(1.0, abs(u[i]))
-        du = u.copy()
-        du[i] += h
-        J[:, i] = (f(du) - r0) / h
-    return J
-
-
 def ar1_factor(r: np.ndarray) -> float:
     """Long-run variance factor ``(1 + rho) / (1 - rho)`` of the lag-1 autocorrelation
     ``rho`` (clipped to [0, 0.99]) of a residual block."""
@@ -103,6 +85,35 @@ def covariance(J: np.ndarray, r: np.ndarray, splits: np.ndarray, n: int) -> np.n
     for Jk, rk in zip(np.split(J, splits), np.split(r, splits), strict=True):
         B += float(np.mean(rk * rk)) * ar1_factor(rk) * (Jk.T @ Jk)
     m = r.size
+    return m / max(m - n, 1) * (A_inv @ B @ A_inv)
+
+
+def batch_means_covariance(J: np.ndarray, r: np.ndarray, n_signals: int) -> np.ndarray:
+    """Covariance of least-squares parameters, robust to residuals that are neither white
+    nor of one variance: ``cov = m / (m - n) A^-1 B A^-1`` with ``A = J^T J``.
+
+    ``J`` and ``r`` hold ``n_signals`` blocks of equal length ``T`` (signals sampled at the
+    same instants). ``B`` is the long-run covariance of the per-instant score
+    ``g_t = sum_k J_kt^T r_kt`` by overlapping batch means (Bartlett-kernel equivalent):
+    ``B = T / (T - b + 1) / b sum_j G_j G_j^T``, ``G_j`` the score summed over the window of
+    ``b = ceil(sqrt(T))`` instants starting at ``j``. Unlike a per-signal variance with a
+    lag-1 factor (:func:`covariance`) it holds when the residual is largest where the
+    sensitivity is (heteroscedastic) and when residual and sensitivity are correlated over
+    many samples: the error of a model replaying a trace is both (encoder quantisation
+    left in a trace gave errors 2-4x the standard error of :func:`covariance`, at
+    ``b ~ 40`` those of this one). ``b = sqrt(T)`` is the usual batch size of simulation
+    output analysis: it grows with the trace but keeps ``sqrt(T)`` batches.
+    """
+    m, n = J.shape
+    if n_signals < 1 or m % n_signals:
+        raise ValueError(f"batch_means_covariance: {m} rows are not {n_signals} equal blocks")
+    T = m // n_signals
+    A_inv = np.linalg.pinv(J.T @ J)
+    g = (J * r[:, None]).reshape(n_signals, T, n).sum(axis=0)
+    b = max(1, min(math.ceil(math.sqrt(T)), T))
+    c = np.vstack([np.zeros((1, n)), np.cumsum(g, axis=0)])
+    w = c[b:] - c[:-b]
+    B = (w.T @ w) / b * (T / (T - b + 1))
     return m / max(m - n, 1) * (A_inv @ B @ A_inv)
 
 

@@ -5,8 +5,11 @@ wear-sensitive parameters of the full drive model (:mod:`sim_core.calibration`).
 axis — one with nothing but a drive template — gets the reduced closed-loop model that a
 2-4 ms trace can support, identified from the trace (:mod:`sim_core.identification`);
 values that machine data or the user gave (Kv, feedforward, speed-loop time) are fixed
-there, not fitted. A later trace re-fits the same parameters from the reference, so the
-fitted values drift as the drive wears.
+there, not fitted. A later trace is fitted from the reference, so the fitted values drift as
+the drive wears; the full method reports whether its fit converged, which candidates the
+trace could not inform (kept fixed, with the reason) and the whole inertia where it could not
+tell motor from load (``fit.combined``). The drift alarm compares values against both
+calibrations' uncertainties (``backend.services.alarms``).
 """
 
 from __future__ import annotations
@@ -98,11 +101,17 @@ def _full(
         x_start=x_start,
         progress=lambda f, msg: ctx.progress(0.95 * f, msg),
     )
+    ci = {k: [float(lo), float(hi)] for k, (lo, hi) in fit.ci95.items()}
+    # the whole inertia also when J_M and m_L were fitted apart: the drift rule compares it
+    ci.update({k: [float(v) for v in c["ci95"]] for k, c in fit.combined.items() if k not in ci})
+    if not fit.converged:
+        ctx.progress(0.96, f"calibration did not converge: {fit.message}")
     return {
         "model_version": fit.model_version,
-        # What with_overrides takes for the calibrated model (incl. tied values).
+        # What with_overrides takes for the calibrated model (incl. tied values; an inertia
+        # pair fitted as one, J_total, as its two members with their split kept).
         "values": {k: float(v) for k, v in fit.overrides.items()},
-        "ci": {k: [float(lo), float(hi)] for k, (lo, hi) in fit.ci95.items()},
+        "ci": ci,
         "fit": fit.to_payload(),
     }
 

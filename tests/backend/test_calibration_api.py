@@ -61,6 +61,12 @@ def test_reference_calibration_then_drift(client: httpx.Client, server: Server) 
     lo, hi = reference["ci95"]["F_c"]
     assert lo < reference["values"]["F_c"] < hi
     assert history["preset"]["F_c"]["unit"].startswith("N")
+    # the fit says it converged, what it could not inform, and the whole inertia it fixed
+    fit = reference["fit"]
+    assert fit["converged"] is True and fit["convergence"]["hit_cap"] is False
+    assert fit["combined"]["J_total"]["of"][0] == "J_M"
+    assert "J_total" in reference["ci95"]
+    assert all(entry["why"] for entry in fit["fixed"].values())
 
     worn = upload_trace(client, {k: 1.3 * v for k, v in X_FRICTION.items()}, seed=12)
     # Friction shows in the torque-producing current: the healthy trace (re-compared
@@ -82,6 +88,18 @@ def test_reference_calibration_then_drift(client: httpx.Client, server: Server) 
     sets = {s["name"]: s for s in client.get("/api/v1/axes/GEISS/X/parameters").json()["sets"]}
     assert sets["X later"]["values"]["F_c"] == pytest.approx(52.0, rel=0.05)
     assert sets["X later"]["is_reference"] is False
+    # drift: friction moved beyond both calibrations' uncertainties; the inertia, whose
+    # truth did not change, is not reported drifted
+    alarms = [
+        a
+        for a in client.get("/api/v1/alarms").json()
+        if a["machine"] == "GEISS" and a["axis"] == "X" and a["source"].startswith("drift:")
+    ]
+    sources = {a["source"] for a in alarms}
+    assert "drift:F_c" in sources, alarms
+    assert not sources & {"drift:J_total", "drift:m_L"}, alarms
+    (f_c,) = [a for a in alarms if a["source"] == "drift:F_c"]
+    assert "combined standard uncertainty" in f_c["message"]
 
 
 def test_calibrate_rejects_bad_requests(client: httpx.Client) -> None:

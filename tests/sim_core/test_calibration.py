@@ -72,7 +72,8 @@ def healthy() -> tuple[CalibrationResult, list[tuple[float, str]]]:
 
 def test_healthy_trace_recovers_friction_and_inertia(healthy) -> None:
     fit, _ = healthy
-    assert fit.success
+    assert fit.success and fit.converged
+    assert fit.convergence["predicted_decrease"] < 0.02 and not fit.convergence["hit_cap"]
     for p in ("F_c", "sigma", "J_M", "kv"):  # the default selection finds these identifiable
         assert p in fit.params, fit.selection
     assert fit.values["F_c"] == pytest.approx(TRUTH["F_c"], rel=0.03)
@@ -135,6 +136,7 @@ def test_raised_friction_shows_and_is_refitted(healthy) -> None:
     assert bad.metrics["i_q"]["rms"] > 1.3 * NOISE_IQ
     # re-fitting the same parameters from the healthy model: friction moved by +30 %
     refit = calibrate(fit.axis, t, x, measured, params=fit.params)
+    assert refit.converged
     ratio = {p: refit.values[p] / fit.values[p] for p in refit.params}
     assert ratio["F_c"] == pytest.approx(WEAR, abs=0.03)
     assert ratio["sigma"] == pytest.approx(WEAR, abs=0.05)
