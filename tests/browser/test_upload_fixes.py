@@ -30,7 +30,7 @@ def _axes(*names: str) -> list[dict[str, str]]:
 
 
 MACHINES = [
-    {"name": "BROWSER-MILL", "axes": _axes("X", "Y", "Z")},
+    {"name": "UPLOAD-MILL", "axes": _axes("X", "Y", "Z")},
     {"name": "BROWSER-FIX", "axes": _axes("AX1", "AX2")},
     {"name": "BROWSER-FAIL", "axes": [{"name": "Y1", "kind": "linear", "preset": "GEISS:Y1"}]},
 ]
@@ -41,7 +41,7 @@ def machines(server: Server) -> Iterator[None]:
     with server.client() as c:
         for body in MACHINES:
             r = c.post("/api/v1/machines", json=body)
-            assert r.status_code in (201, 409), r.text
+            assert r.status_code == 201, r.text  # its own: another test's would have other axes
     yield
 
 
@@ -62,6 +62,9 @@ def _drop(page: Any, name: str, content: bytes, mime: str = "text/csv") -> None:
 
 
 def _open(page: Any, server: Server, hash_: str) -> None:
+    # A fresh document: from another page of the app a goto is only a hash change, and the
+    # old page's "ready" mark would let the test act before the new page is drawn.
+    page.goto("about:blank")
     page.goto(f"{server.url}/{hash_}", wait_until="load", timeout=60_000)
     page.wait_for_selector("body[data-ready='true']", timeout=60_000)
 
@@ -124,7 +127,7 @@ def test_a_multi_axis_mill_csv_is_mapped_in_the_browser_then_sent(
     server: Server, page: Any
 ) -> None:
     _open(page, server, "#/uploads")
-    page.get_by_label("Machine", exact=True).select_option("BROWSER-MILL")
+    page.get_by_label("Machine", exact=True).select_option("UPLOAD-MILL")
     _drop(page, MILL.name, MILL.read_bytes())
     panel = page.get_by_role("group", name=f"Map the columns of {MILL.name}")
     panel.wait_for(timeout=30_000)
@@ -188,7 +191,7 @@ def test_a_multi_axis_mill_csv_is_mapped_in_the_browser_then_sent(
     _, detail = api_json(page, server, f"/api/v1/uploads/{upload_id}")
     assert detail["options"]["columns"] == every
     assert detail["options"]["sample_period_s"] == "0.1"
-    _, uploads = api_json(page, server, "/api/v1/uploads?machine=BROWSER-MILL&limit=50")
+    _, uploads = api_json(page, server, "/api/v1/uploads?machine=UPLOAD-MILL&limit=50")
     made = {
         u["axis"]: u for u in uploads if u["id"] == upload_id or u["source_upload_id"] == upload_id
     }
