@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import base64
 import os
 import re
 import shutil
@@ -184,3 +185,20 @@ def wait_for_jobs(pg: Any, server: Server, timeout_s: float = 120.0) -> None:
             return
         time.sleep(0.5)
     raise AssertionError(f"jobs still running after {timeout_s} s: {jobs}")
+
+
+def drop_file(pg: Any, name: str, content: bytes, mime: str) -> None:
+    """Drop a file on the upload page's drop zone the way a person does (a DataTransfer
+    holding a File)."""
+    pg.evaluate(
+        """([name, b64, mime]) => {
+            const bytes = Uint8Array.from(atob(b64), c => c.charCodeAt(0));
+            const dt = new DataTransfer();
+            dt.items.add(new File([bytes], name, { type: mime }));
+            const zone = document.getElementById('drop-zone');
+            const init = { dataTransfer: dt, bubbles: true, cancelable: true };
+            zone.dispatchEvent(new DragEvent('dragover', init));
+            zone.dispatchEvent(new DragEvent('drop', init));
+        }""",
+        [name, base64.b64encode(content).decode(), mime],
+    )

@@ -4,7 +4,6 @@ metadata editable, a delete that asks first, failures and refusals shown where o
 
 from __future__ import annotations
 
-import base64
 import io
 import re
 import time
@@ -16,7 +15,7 @@ import pytest
 from playwright.sync_api import expect
 
 from backend.ingest.sinumerik_writer import sinumerik_signal, write_sinumerik
-from tests.browser.conftest import api_json, wait_for_jobs
+from tests.browser.conftest import api_json, drop_file, wait_for_jobs
 from tests.conftest import DATA, PASSWORD, Server
 
 pytestmark = pytest.mark.browser
@@ -46,19 +45,7 @@ def machines(server: Server) -> Iterator[None]:
 
 
 def _drop(page: Any, name: str, content: bytes, mime: str = "text/csv") -> None:
-    """Drop a file on the drop zone the way a person does (a DataTransfer with a File)."""
-    page.evaluate(
-        """([name, b64, mime]) => {
-            const bytes = Uint8Array.from(atob(b64), c => c.charCodeAt(0));
-            const dt = new DataTransfer();
-            dt.items.add(new File([bytes], name, { type: mime }));
-            const zone = document.getElementById('drop-zone');
-            const init = { dataTransfer: dt, bubbles: true, cancelable: true };
-            zone.dispatchEvent(new DragEvent('dragover', init));
-            zone.dispatchEvent(new DragEvent('drop', init));
-        }""",
-        [name, base64.b64encode(content).decode(), mime],
-    )
+    drop_file(page, name, content, mime)
 
 
 def _open(page: Any, server: Server, hash_: str) -> None:

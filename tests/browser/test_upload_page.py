@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import base64
 from typing import Any
 
 import pytest
 
-from tests.browser.conftest import api_json
+from tests.browser.conftest import api_json, drop_file
 from tests.conftest import DATA, Server
 
 pytestmark = pytest.mark.browser
@@ -19,19 +18,7 @@ TRACE_COPY = TRACE.read_bytes() + b"\n<!-- the upload page's own copy -->\n"
 
 
 def _drop(page: Any, name: str, content: bytes, mime: str) -> None:
-    """Drop a file on the drop zone the way a person does (a DataTransfer with a File)."""
-    page.evaluate(
-        """([name, b64, mime]) => {
-            const bytes = Uint8Array.from(atob(b64), c => c.charCodeAt(0));
-            const dt = new DataTransfer();
-            dt.items.add(new File([bytes], name, { type: mime }));
-            const zone = document.getElementById('drop-zone');
-            const init = { dataTransfer: dt, bubbles: true, cancelable: true };
-            zone.dispatchEvent(new DragEvent('dragover', init));
-            zone.dispatchEvent(new DragEvent('drop', init));
-        }""",
-        [name, base64.b64encode(content).decode(), mime],
-    )
+    drop_file(page, name, content, mime)
 
 
 def test_upload_a_trace_by_drag_and_drop_then_see_it_processed(server: Server, page: Any) -> None:
