@@ -112,6 +112,10 @@ def test_parameter_editor_rerun_changes_the_residual(server: Server, page: Any) 
     page.wait_for_selector("#residual-diff", timeout=60_000)
     change = page.locator("#residual-diff tbody tr").first.locator("td").nth(3).inner_text()
     assert change not in ("–", "0 %"), change
+    # Only what differs from the set it started from (a set holds its fitted values; the
+    # rest is the preset's): the one edit, not every parameter the set does not name.
+    message = page.locator("#params-message").inner_text()
+    assert "with 1 changed parameter(s): F_c = 100" in message, message
 
 
 def test_ae_view_shows_the_trend_with_threshold_bands(server: Server, page: Any) -> None:

@@ -38,7 +38,9 @@ export async function render(root, ctx) {
     return el("tr", { "data-param": n }, el("th", { scope: "row" }, el("label", { for: `param-${n}` }, n)), el("td", {}, input), el("td", {}, preset[n].unit), el("td", { class: "base" }, num(preset[n].value, 6)), el("td", { class: "muted" }, preset[n].description));
   });
   const editor = el("table", { id: "param-table", class: "metrics" }, el("thead", {}, el("tr", {}, ["name", "value", "unit", "base value", "meaning"].map((h) => el("th", { scope: "col" }, h)))), el("tbody", {}, rows));
-  const baseValues = () => sets.find((s) => String(s.id) === base.value)?.values || {};
+  // A saved set holds what was fitted or saved; every other parameter is the preset's, as
+  // the server builds the model from the set (so an unedited re-run changes nothing).
+  const baseValues = () => ({ ...sets[0].values, ...(sets.find((s) => String(s.id) === base.value)?.values || {}) });
   function mark(n) {
     const b = baseValues()[n];
     const v = inputs[n].value === "" ? null : Number(inputs[n].value);
