@@ -87,6 +87,8 @@ def reply(s: socket.socket, timeout_s: float = 10.0) -> tuple[int, dict, bool]:
     s.settimeout(2.0)
     try:
         closed = s.recv(1) == b""
+    except ConnectionResetError:  # closed while the sender still wrote: the kernel answers RST
+        closed = True
     except TimeoutError:
         closed = False
     return int(head.split(b" ", 2)[1]), json.loads(body[:length]), closed
