@@ -143,9 +143,11 @@ def warm_up() -> None:
 
     sim_core.warm_up()
     sim_core.ae.warm_up()
-    from backend.ingest.ae_sandbox import start_forkserver
+    import backend.ingest.ae_sandbox
+    import backend.services.ae_features_child  # noqa: F401  (names itself)
+    from backend import child_processes
 
-    start_forkserver()  # its start (imports, kernels) would otherwise delay the first upload
+    child_processes.start()  # its start (imports, kernels) would otherwise delay the first upload
 
 
 def _redacted(url: str) -> str:

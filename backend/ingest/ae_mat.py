@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import scipy.io
 
-from backend.ingest.ae_records import AECapture, AERecord, finite_samples, make_record
+from backend.ingest.ae_capture import AECapture, AERecord, finite_samples, make_record
 from backend.ingest.errors import IngestError
 
 #: Name of the struct variable; any other struct with a ``Data`` field is taken when absent.

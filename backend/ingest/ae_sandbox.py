@@ -10,9 +10,7 @@ parent waits at most ``timeout_s`` and kills it. Every way the child can fail be
 from __future__ import annotations
 
 import datetime as dt
-import multiprocessing as mp
 import multiprocessing.connection
-import multiprocessing.forkserver
 import pathlib
 import pickle
 import resource
@@ -22,8 +20,11 @@ from typing import Any
 
 import numpy as np
 
+from backend import child_processes
 from backend.ingest.ae_records import _READERS, AECapture, read_ae
 from backend.ingest.errors import IngestError
+
+child_processes.preload("backend.ingest.ae_records", *_READERS.values())
 
 
 @dataclass(frozen=True)
@@ -153,25 +154,6 @@ def _child(
         conn.close()
 
 
-def forkserver_context() -> mp.context.BaseContext:
-    """The context for the server's child processes (readers here, AE features).
-
-    forkserver: children fork from a clean single-threaded server (not from a threaded web
-    worker), with the readers and the AE feature code imported once.
-    """
-    ctx = mp.get_context("forkserver")
-    ctx.set_forkserver_preload(
-        ["backend.ingest.ae_records", *_READERS.values(), "backend.services.ae_features_child"]
-    )
-    return ctx
-
-
-def start_forkserver() -> None:
-    """Start the forkserver now (it imports the readers and the AE feature code, ~2 s)."""
-    forkserver_context()
-    multiprocessing.forkserver.ensure_running()
-
-
 def read_ae_sandboxed(
     path: pathlib.Path,
     *,
@@ -234,7 +216,7 @@ def _run(
         )
     if size == 0:
         raise IngestError("the file is empty", 422)
-    ctx = forkserver_context()
+    ctx = child_processes.context()
     parent, child = ctx.Pipe(duplex=False)
     proc = ctx.Process(  # type: ignore[attr-defined]
         target=_child,

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from nptdms import TdmsFile
 
-from backend.ingest.ae_records import AECapture, AERecord, finite_samples, make_record
+from backend.ingest.ae_capture import AECapture, AERecord, finite_samples, make_record
 from backend.ingest.errors import IngestError
 
 _LABVIEW_EPOCH = np.datetime64("1904-01-01T00:00:00")

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from backend.ingest.ae_records import AECapture, AERecord, finite_samples, make_record
+from backend.ingest.ae_capture import AECapture, AERecord, finite_samples, make_record
 from backend.ingest.errors import IngestError
 
 _SEPARATORS = (";", "\t", ",")

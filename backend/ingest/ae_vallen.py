@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import vallenae as vae
 
-from backend.ingest.ae_records import AECapture, AERecord, finite_samples, make_record
+from backend.ingest.ae_capture import AECapture, AERecord, finite_samples, make_record
 from backend.ingest.errors import IngestError
 
 

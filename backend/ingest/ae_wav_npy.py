@@ -14,7 +14,7 @@ import struct
 import numpy as np
 import soundfile
 
-from backend.ingest.ae_records import AECapture, AERecord, finite_samples, make_record
+from backend.ingest.ae_capture import AECapture, AERecord, finite_samples, make_record
 from backend.ingest.errors import IngestError
 
 

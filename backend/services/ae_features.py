@@ -1,17 +1,9 @@
-"""The ``ae_features`` job and the AE spectrum of stored records (the waveform view: ae_waveform).
-
-Hit threshold, in order: the form field ``threshold_v`` of the upload (kept in the
-job's args), the record's own (Vallen acquisition threshold), else
-:data:`AUTO_THRESHOLD_FACTOR` x the RMS of the quietest 10 ms window of the band-passed
-record — chosen because that window is the best estimate of the noise floor inside one
-record (the ASL idea), and 5x keeps Gaussian noise crossings rare (P(|x| > 5 sigma) ~ 6e-7).
-"""
+"""The ``ae_features`` job and the AE spectrum of stored records (the waveform view:
+ae_waveform); one record's features: :mod:`backend.services.ae_record_features`."""
 
 from __future__ import annotations
 
 import io
-import math
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -21,28 +13,18 @@ from sqlalchemy.orm import Session, defer
 from backend.jobs.runner import JobContext
 from backend.models import AERecordRow, Job, Upload
 from backend.services import ae_store
-from backend.services.comparison import get_result, store_result
-from backend.services.downsample import minmax, minmax_indices
+from backend.services.ae_features_child import compute_in_child
+from backend.services.ae_record_features import (
+    RecordSpec,
+    instrument_band,
+    record_features,
+)
+from backend.services.downsample import minmax
+from backend.storage import results
+from backend.storage.results import ResultKind
 from sim_core import ae
 
-FEATURES = "ae_features"
-AUTO_THRESHOLD_FACTOR = 5.0
 ENVELOPE_POINTS = 4000  # per record kept for the trend and position views
-
-
-def instrument_band(kind: str) -> tuple[float | None, float | None]:
-    """The band-pass to apply: none for Vallen transients (the AMSY front end filtered them
-    already), else the thesis's 50-500 kHz (sec. 7.3.1.1)."""
-    return (None, None) if kind.startswith("vallen") else ae.BAND_HZ
-
-
-def envelope_step(fs: float, band: tuple[float | None, float | None]) -> int:
-    """Envelope samples every ``step`` samples: the envelope of the band-passed record is
-    band-limited to the pass band's width, so sampling it at 2.5x the upper edge loses no
-    peak worth drawing (its values there are exact), and a 10 MHz record's envelope costs
-    an eighth of the memory; 1 for a 1 MHz record or when there is no upper edge."""
-    high = ae.effective_band(fs, *band)[1] if band != (None, None) else None
-    return 1 if high is None else max(1, int(fs // (2.5 * high)))
 
 
 def envelope_points(n_records: int) -> int:
@@ -79,19 +61,17 @@ def run_features_job(ctx: JobContext) -> None:
         ctx.progress(done / len(rows), f"record {done} of {len(rows)}")
 
     if rows and all(ae_store.has_samples_file(row) for row in rows):
-        from backend.services.ae_features_child import compute_in_child
-
-        results = compute_in_child(specs, progress)
+        computed = compute_in_child(specs, progress)
     else:
-        results = []
+        computed = []
         for k, (row, spec) in enumerate(zip(rows, specs, strict=True)):
             with ctx.db.read() as session:
                 full = session.get_one(AERecordRow, row.id)
-            results.append(record_features(ae_store.samples(full, np.float32), spec))
+            computed.append(record_features(ae_store.samples(full, np.float32), spec))
             progress(k + 1)
     records: list[dict[str, Any]] = []
     envelopes: dict[str, np.ndarray] = {}
-    for k, (row, (features, t_env, v_env)) in enumerate(zip(rows, results, strict=True)):
+    for k, (row, (features, t_env, v_env)) in enumerate(zip(rows, computed, strict=True)):
         records.append({**_row_payload(row), **features})
         if t_env is not None and v_env is not None:
             envelopes[f"{k}.t"] = t_env
@@ -99,60 +79,7 @@ def run_features_job(ctx: JobContext) -> None:
     payload = {"units": _units(), "records": records}
     buf = io.BytesIO()
     np.savez_compressed(buf, **envelopes)  # type: ignore[arg-type]
-    store_result(ctx.db, ctx.upload_id, FEATURES, payload, buf.getvalue())
-
-
-@dataclass(frozen=True)
-class RecordSpec:
-    """What computing one record's features needs besides its samples (picklable)."""
-
-    fs: float
-    band: tuple[float | None, float | None]
-    threshold_v: float | None  # None: AUTO_THRESHOLD_FACTOR x the noise floor
-    envelope_points: int
-    offset: int = 0  # first float32 value in the samples file
-    n: int = 0
-    path: str = ""  # the samples file ("": the samples are a BLOB of the row)
-
-    @classmethod
-    def of(
-        cls,
-        row: AERecordRow,
-        given: float | None,
-        band: tuple[float | None, float | None],
-        keep: int,
-    ) -> RecordSpec:
-        own = row.threshold_v if row.threshold_v is not None and row.threshold_v > 0 else None
-        return cls(
-            row.sample_rate_hz,
-            band,
-            given if given is not None else own,
-            keep,
-            int(row.samples_offset or 0),
-            row.n,
-            ae_store.samples_path(row) if ae_store.has_samples_file(row) else "",
-        )
-
-
-Reduced = tuple[dict[str, Any], np.ndarray | None, np.ndarray | None]
-
-
-def record_features(x: np.ndarray, spec: RecordSpec) -> Reduced:
-    """One record's feature payload and its min/max-reduced envelope ``(t s, v V)``."""
-    # the auto threshold comes from the same band-passed record as the hits (one pass)
-    f = ae.compute_features(
-        x,
-        spec.fs,
-        band_hz=spec.band,
-        threshold=spec.threshold_v,
-        threshold_from_noise=None if spec.threshold_v is not None else AUTO_THRESHOLD_FACTOR,
-        envelope_step=envelope_step(spec.fs, spec.band),
-    )
-    if f.envelope is None:
-        return _feature_payload(f), None, None
-    at = minmax_indices(f.envelope, spec.envelope_points)  # no time array of the record
-    t_env = (at * (f.envelope_step / spec.fs)).astype(np.float32)
-    return _feature_payload(f), t_env, f.envelope[at].astype(np.float32)
+    results.store(ctx.db, ctx.upload_id, ResultKind.AE_FEATURES, payload, buf.getvalue())
 
 
 def _row_payload(row: AERecordRow) -> dict[str, Any]:
@@ -163,44 +90,6 @@ def _row_payload(row: AERecordRow) -> dict[str, Any]:
         "time_s": row.time_s,
         "pretrigger": row.pretrigger,
     }
-
-
-def _feature_payload(f: ae.AEFeatures) -> dict[str, Any]:
-    scalars = {k: _num(v) for k, v in f.scalars().items() if k != "band_hz"}
-    edges = f.band_edges_hz
-    hits = f.hits
-    return {
-        **scalars,
-        "band_hz": [_num(b) for b in f.band_hz],
-        "rms_windows": [_num(v) for v in f.rms_windows],
-        "bands": [
-            {"f_lo_hz": float(lo), "f_hi_hz": float(hi), "energy": float(e)}
-            for lo, hi, e in zip(edges[:-1], edges[1:], f.band_energies, strict=True)
-        ],
-        "hits": [
-            {
-                "arrival_s": float(hits.arrival_s[i]),
-                "amplitude_v": float(hits.amplitude_v[i]),
-                "amplitude_db": float(hits.amplitude_db[i]),
-                "rise_time_s": float(hits.rise_time_s[i]),
-                "duration_s": float(hits.duration_s[i]),
-                "counts": int(hits.counts[i]),
-                "counts_to_peak": int(hits.counts_to_peak[i]),
-                "energy": float(hits.energy[i]),
-                "energy_eu": float(hits.energy[i] / ae.EU_V2S),
-                "signal_strength": float(hits.signal_strength[i]),
-            }
-            for i in range(hits.start.size)
-        ],
-    }
-
-
-def _num(v: Any) -> Any:
-    if isinstance(v, float | np.floating):
-        return float(v) if math.isfinite(v) else None
-    if isinstance(v, np.integer):
-        return int(v)
-    return v
 
 
 def _units() -> dict[str, str]:
@@ -251,5 +140,5 @@ def spectrum(row: AERecordRow, max_points: int) -> dict[str, Any]:
 
 
 def features_payload(session: Session, upload_id: int) -> dict[str, Any] | None:
-    result = get_result(session, upload_id, FEATURES)
+    result = results.get(session, upload_id, ResultKind.AE_FEATURES)
     return None if result is None else result.payload

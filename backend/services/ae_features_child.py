@@ -14,8 +14,8 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from backend.ingest.ae_sandbox import forkserver_context
-from backend.services.ae_features import RecordSpec, Reduced, record_features
+from backend import child_processes
+from backend.services.ae_record_features import RecordSpec, Reduced, record_features
 from sim_core import ae
 
 
@@ -26,13 +26,13 @@ class FeaturesProcessError(RuntimeError):
 def compute_in_child(
     specs: Sequence[RecordSpec], progress: Callable[[int], None] | None = None
 ) -> list[Reduced]:
-    """:func:`~backend.services.ae_features.record_features` of each record (``spec.n``
+    """:func:`~backend.services.ae_record_features.record_features` of each record (``spec.n``
     float32 values from ``spec.offset`` of ``spec.path``), in a child process, in order.
 
     ``progress(done)`` is called after each record. Raises :class:`FeaturesProcessError`
     if the child dies, or the child's own exception (``ValueError`` for bad samples).
     """
-    ctx = forkserver_context()
+    ctx = child_processes.context()
     parent, child = ctx.Pipe(duplex=False)
     proc = ctx.Process(target=_child, args=(child, list(specs)), daemon=True)  # type: ignore[attr-defined]
     proc.start()
@@ -82,3 +82,4 @@ def _warm_up() -> None:
 
 
 _warm_up()
+child_processes.preload(__name__)  # its children then start with the kernels loaded

@@ -14,9 +14,9 @@ from sqlalchemy.orm import QueryContext, Session
 from backend.ingest.ae_sandbox import SpooledCapture
 from backend.models import AERecordRow, Result
 from backend.storage.blobs import BlobStore, blob_store
+from backend.storage.results import ResultKind
 
 _F32 = np.dtype("<f4")
-CAPTURE = "ae_capture"
 
 
 def store_capture(
@@ -55,7 +55,7 @@ def store_capture(
     session.add(
         Result(
             upload_id=upload_id,
-            kind=CAPTURE,
+            kind=ResultKind.AE_CAPTURE,
             payload={
                 "metadata": _jsonable(capture.metadata),
                 "instrument_hits": _jsonable(capture.instrument_hits),

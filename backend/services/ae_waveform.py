@@ -21,7 +21,8 @@ from numpy.typing import NDArray
 
 from backend.models import AERecordRow, Upload
 from backend.services import ae_store
-from backend.services.ae_features import instrument_band, spectrum
+from backend.services.ae_features import spectrum
+from backend.services.ae_record_features import instrument_band
 from backend.services.downsample import minmax
 from sim_core import ae
 

@@ -12,6 +12,7 @@ reference calibration (the noise level), ``drift`` on fitted parameters that mov
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any
 
 from sqlalchemy import select
@@ -20,7 +21,7 @@ from sqlalchemy.orm import Session
 from backend.db import Database
 from backend.models import Alarm, AlarmRules, ParameterSet, Result, SensorCheck, Upload, utcnow
 from backend.services import health, models
-from backend.services.comparison import COMPARISON
+from backend.storage.results import ResultKind
 from sim_core import failure_modes, uncertainty
 from sim_core.calibration import estimates, significant_change
 from sim_core.sensor_health import PLBCheck, sensor_health
@@ -236,7 +237,7 @@ def _residual_rule(session: Session, axis_id: int, rule: dict[str, Any], doubtfu
     rows = session.execute(
         select(Upload.id, Upload.recorded_at, Upload.received_at, Result.payload)
         .join(Result, Result.upload_id == Upload.id)
-        .where(Upload.axis_id == axis_id, Result.kind == COMPARISON)
+        .where(Upload.axis_id == axis_id, Result.kind == ResultKind.COMPARISON)
     ).all()
     rows = sorted(rows, key=lambda r: (r.recorded_at or r.received_at, r.id))
     values = [((r.payload.get("metrics") or {}).get(rule["signal"]) or {}).get("rms") for r in rows]
@@ -329,3 +330,40 @@ def _drifted(ref: tuple[float, float], fit: tuple[float, float] | None, relative
         return False
     moved = abs(fit[0] / ref[0] - 1) > relative
     return moved and significant_change(ref[0], ref[1], fit[0], fit[1])
+
+
+def residual_limits(session: Session, axis_id: int, units: Mapping[str, str]) -> dict[str, Any]:
+    """The limits the alarm rules hold residuals to, for drawing them with the residuals.
+
+    The ``residual`` rule (``alarms.DEFAULT_RULES``, per-axis overrides) raises when the rms
+    of one signal's residual exceeds ``factor`` x that signal's residual rms in the axis's
+    reference calibration (the noise level). Returns ``{"signals": {name: {"rms_limit",
+    "reference_rms", "factor", "unit"}}, "rule": {...}, "reference_set_id", "why"}``; the
+    dict of signals is empty, and ``why`` says so, while there is no limit (rule disabled,
+    no reference calibration, or no residual rms of that signal in it). Values in the
+    signal's SI unit.
+    """
+    rule = rules_for(session, axis_id)["residual"]
+    reference = models.reference_set(session, axis_id)
+    signal = rule["signal"]
+    out: dict[str, Any] = {
+        "rule": {k: rule[k] for k in ("enabled", "signal", "factor", "severity")},
+        "reference_set_id": reference.id if reference else None,
+        "signals": {},
+        "why": None,
+    }
+    noise = ((reference.fit or {}).get("residual_rms") or {}).get(signal) if reference else None
+    if not rule["enabled"]:
+        out["why"] = "the residual alarm rule is disabled"
+    elif reference is None:
+        out["why"] = "no reference calibration yet: calibrate a healthy trace to set the limit"
+    elif not noise:
+        out["why"] = f"the reference calibration has no residual rms of {signal}"
+    else:
+        out["signals"][signal] = {
+            "rms_limit": rule["factor"] * float(noise),
+            "reference_rms": float(noise),
+            "factor": rule["factor"],
+            "unit": units.get(signal, "SI"),
+        }
+    return out

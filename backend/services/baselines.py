@@ -9,8 +9,8 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.models import Axis, Baseline, Upload
-from backend.services.ae_features import FEATURES
-from backend.services.comparison import get_result
+from backend.storage import results
+from backend.storage.results import ResultKind
 from sim_core import uncertainty
 
 # A record is compared with the baseline of its own direction whose feed band holds its
@@ -23,7 +23,7 @@ class BaselineError(ValueError):
 
 
 def record_values(session: Session, upload_id: int, feature: str) -> list[float]:
-    result = get_result(session, upload_id, FEATURES)
+    result = results.get(session, upload_id, ResultKind.AE_FEATURES)
     if result is None:
         raise BaselineError(f"upload {upload_id} has no AE features (yet)")
     values = [r.get(feature) for r in result.payload.get("records", [])]

@@ -9,12 +9,10 @@ from __future__ import annotations
 
 import io
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from sqlalchemy import delete, select
 from sqlalchemy.orm import Session
 
 from backend import units
@@ -22,14 +20,15 @@ from backend.db import Database
 from backend.ingest.axes import MEASURED  # trace signal kind -> model signal
 from backend.ingest.trace import SignalKind, TraceSignal
 from backend.jobs.runner import JobContext
-from backend.models import Axis, Result, Upload
+from backend.models import Axis, Upload
 from backend.services import life, models, signals
 from backend.services.downsample import minmax
+from backend.storage import results
+from backend.storage.results import ResultKind
 from sim_core import long_traces, reduced_gantry, residuals
 from sim_core.mechanics import LinearTrainParams
 from sim_core.results import SimulationResult
 
-COMPARISON = "comparison"
 STORED_POINTS = 20_000  # per signal kept for charts; metrics use every sample
 # SINAMICS reports currents as rms values (r0078, the trace's ActCurr); the model's i_q is the
 # peak of the phase current (amplitude-invariant dq): measured rms -> peak before comparing.
@@ -320,7 +319,7 @@ def run_compare_job(ctx: JobContext) -> None:
     learn_travel(ctx.db, axis_id, span)
     if reference is None:
         payload = no_reference_payload(machine_name, axis.name, ctx.upload_id, warnings)
-        store_result(ctx.db, ctx.upload_id, COMPARISON, payload, None)
+        results.store(ctx.db, ctx.upload_id, ResultKind.COMPARISON, payload, None)
         return
     ctx.progress(0.05, f"simulating {data.duration_s:.1f} s of {axis.name}")
     pair = coupled((axis, data, reference), partner) if partner is not None else None
@@ -334,12 +333,11 @@ def run_compare_job(ctx: JobContext) -> None:
             add_skew(r, run(partner[1], partner[2], name), name, "each side on its own")
     r.payload["warnings"] = warnings
     ctx.progress(0.8, "storing residuals")
-    store_result(ctx.db, ctx.upload_id, COMPARISON, r.payload, _pack(r))
+    results.store(ctx.db, ctx.upload_id, ResultKind.COMPARISON, r.payload, _pack(r))
     train = reference.full.params.train if reference.full is not None else None
     if isinstance(train, LinearTrainParams):  # the ballscrew's duty: what its life is spent on
-        store_result(
-            ctx.db, ctx.upload_id, life.DUTY, life.duty_payload(r.result, train.lead), None
-        )
+        duty = life.duty_payload(r.result, train.lead)
+        results.store(ctx.db, ctx.upload_id, ResultKind.DUTY, duty, None)
 
 
 def no_reference_payload(
@@ -392,57 +390,4 @@ def unpack(blob: bytes) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]:
             name, label, axis = key.rsplit(".", 2)
             if axis == "t":
                 out.setdefault(name, {})[label] = (npz[key], npz[f"{name}.{label}.v"])
-    return out
-
-
-def store_result(
-    db: Database, upload_id: int, kind: str, payload: dict[str, Any], data: bytes | None
-) -> None:
-    """Replace an upload's result of ``kind`` (a re-run supersedes the earlier one)."""
-    with db.write() as session:
-        session.execute(delete(Result).where(Result.upload_id == upload_id, Result.kind == kind))
-        session.add(Result(upload_id=upload_id, kind=kind, payload=payload, data=data))
-
-
-def get_result(session: Session, upload_id: int, kind: str) -> Result | None:
-    return session.scalar(select(Result).where(Result.upload_id == upload_id, Result.kind == kind))
-
-
-def residual_limits(session: Session, axis_id: int, units: Mapping[str, str]) -> dict[str, Any]:
-    """The limits the alarm rules hold residuals to, for drawing them with the residuals.
-
-    The ``residual`` rule (``alarms.DEFAULT_RULES``, per-axis overrides) raises when the rms
-    of one signal's residual exceeds ``factor`` x that signal's residual rms in the axis's
-    reference calibration (the noise level). Returns ``{"signals": {name: {"rms_limit",
-    "reference_rms", "factor", "unit"}}, "rule": {...}, "reference_set_id", "why"}``; the
-    dict of signals is empty, and ``why`` says so, while there is no limit (rule disabled,
-    no reference calibration, or no residual rms of that signal in it). Values in the
-    signal's SI unit.
-    """
-    # alarms imports this module (COMPARISON): imported here, when the limits are asked for
-    from backend.services import alarms
-
-    rule = alarms.rules_for(session, axis_id)["residual"]
-    reference = models.reference_set(session, axis_id)
-    signal = rule["signal"]
-    out: dict[str, Any] = {
-        "rule": {k: rule[k] for k in ("enabled", "signal", "factor", "severity")},
-        "reference_set_id": reference.id if reference else None,
-        "signals": {},
-        "why": None,
-    }
-    noise = ((reference.fit or {}).get("residual_rms") or {}).get(signal) if reference else None
-    if not rule["enabled"]:
-        out["why"] = "the residual alarm rule is disabled"
-    elif reference is None:
-        out["why"] = "no reference calibration yet: calibrate a healthy trace to set the limit"
-    elif not noise:
-        out["why"] = f"the reference calibration has no residual rms of {signal}"
-    else:
-        out["signals"][signal] = {
-            "rms_limit": rule["factor"] * float(noise),
-            "reference_rms": float(noise),
-            "factor": rule["factor"],
-            "unit": units.get(signal, "SI"),
-        }
     return out

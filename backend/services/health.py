@@ -19,18 +19,17 @@ import math
 from datetime import datetime, timedelta
 from typing import Any
 
-from sqlalchemy import delete, select
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.db import Database
 from backend.models import Result, Upload
 from backend.services import baselines
-from backend.services.ae_features import FEATURES
-from backend.services.comparison import get_result
+from backend.storage import results
+from backend.storage.results import ResultKind
 from sim_core import health as science
 from sim_core.uncertainty import SAME_MOUNTING_TERMS, Estimate
 
-HEALTH = "health"
 MM_MIN = 60e3  # m/s -> mm/min
 # Excess kurtosis above which a record is an electromagnetic spike, not AE from the nut:
 # chosen because Table 7-3's ballscrew records reach 16 (sec. 6.4.1.5: spikes are extreme).
@@ -59,14 +58,13 @@ def evaluate_upload(db: Database, upload_id: int) -> dict[str, Any] | None:
     """Assess every record of an AE upload against its baseline; store and return it."""
     with db.read() as session:
         upload = session.get_one(Upload, upload_id)
-        features = get_result(session, upload_id, FEATURES)
+        features = results.get(session, upload_id, ResultKind.AE_FEATURES)
         if upload.axis_id is None or features is None:
             return None
         baseline = baselines.matching(session, upload.axis_id, upload.direction, upload.feed_m_s)
         payload = assess(upload, features.payload.get("records", []), baseline)
     with db.write() as session:
-        session.execute(delete(Result).where(Result.upload_id == upload_id, Result.kind == HEALTH))
-        session.add(Result(upload_id=upload_id, kind=HEALTH, payload=payload))
+        results.put(session, upload_id, ResultKind.HEALTH, payload)
     return payload
 
 
@@ -237,7 +235,7 @@ def axis_evaluations(session: Session, axis_id: int) -> list[dict[str, Any]]:
     rows = session.execute(
         select(Upload.id, Result.payload)
         .join(Result, Result.upload_id == Upload.id)
-        .where(Upload.axis_id == axis_id, Result.kind == HEALTH)
+        .where(Upload.axis_id == axis_id, Result.kind == ResultKind.HEALTH)
     ).all()
     points = [
         {

@@ -24,11 +24,11 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.models import Axis, Result, Upload
+from backend.storage.results import ResultKind
 from sim_core import life, wear_forecast
 from sim_core.health import THRESHOLDS
 from sim_core.results import SimulationResult
 
-DUTY = "duty"
 HIGH_WEAR = THRESHOLDS[-1]  # 5x baseline: "movement with high wear" (Table 8-3)
 LEVEL = 0.95  # chosen: the two-sided probability of the forecast band, as the alarms' 95 %
 # chosen: the band of where the next captures will lie (wider than the trend's own)
@@ -164,7 +164,7 @@ def duty_records(session: Session, axis_id: int) -> list[DutyRecord]:
     rows = session.execute(
         select(Upload.id, Upload.recorded_at, Upload.received_at, Result.payload)
         .join(Result, Result.upload_id == Upload.id)
-        .where(Upload.axis_id == axis_id, Result.kind == DUTY)
+        .where(Upload.axis_id == axis_id, Result.kind == ResultKind.DUTY)
     ).all()
     out = []
     for r in rows:

@@ -14,7 +14,8 @@ from backend import units
 from backend.api.deps import ReadSessionDep, RowId
 from backend.models import AERecordRow, Upload
 from backend.services import ae_features, ae_waveform
-from backend.services.comparison import get_result
+from backend.storage import results
+from backend.storage.results import ResultKind
 from sim_core import ae
 
 router = APIRouter(prefix="/uploads", tags=["acoustic emission"])
@@ -108,7 +109,7 @@ def ae_position(
     feed): ``x0_m + direction * feed * t`` with ``x0_m`` given (absolute, on the stroke),
     else the travel from the record start (``x0_m`` null in the answer)."""
     upload = _upload(session, upload_id)
-    result = get_result(session, upload_id, ae_features.FEATURES)
+    result = results.get(session, upload_id, ResultKind.AE_FEATURES)
     if result is None or result.data is None:
         raise HTTPException(404, f"upload {upload_id} has no AE features yet")
     axis = upload.axis

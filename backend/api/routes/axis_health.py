@@ -14,7 +14,7 @@ from backend.api.auth import RequireEngineer
 from backend.api.deps import DatabaseDep, ReadSessionDep, RowId, RowIdField
 from backend.models import Alarm, AlarmRules, Axis, Baseline, Machine, SensorCheck, Upload, utcnow
 from backend.services import alarms, baselines, health, life
-from backend.services.ae_features import FEATURES
+from backend.storage.results import ResultKind
 from sim_core.health import FEED_EXPONENT_TABLE_7_3, THRESHOLDS
 
 router = APIRouter(prefix="/machines/{machine}/axes/{axis}", tags=["health"])
@@ -162,7 +162,7 @@ def _record_feature(session: Session, axis_id: int, feature: str) -> dict[tuple[
     rows = session.execute(
         select(Upload.id, Result.payload)
         .join(Result, Result.upload_id == Upload.id)
-        .where(Upload.axis_id == axis_id, Result.kind == FEATURES)
+        .where(Upload.axis_id == axis_id, Result.kind == ResultKind.AE_FEATURES)
     ).all()
     return {(uid, r["index"]): r.get(feature) for uid, p in rows for r in p.get("records", [])}
 

@@ -31,9 +31,11 @@ from backend.db import Database
 from backend.ingest.errors import IngestError
 from backend.jobs import runner
 from backend.models import Axis, Job, Machine, ParameterSet, Signal, Upload
-from backend.services import audit, comparison, downsample, models, signals, upload_changes
+from backend.services import alarms, audit, comparison, downsample, models, signals, upload_changes
 from backend.services import uploads as service
 from backend.settings import Settings
+from backend.storage import results
+from backend.storage.results import ResultKind
 from backend.storage.spool import spool_multipart
 from sim_core import SimulationError
 
@@ -355,7 +357,7 @@ def get_comparison(
     """Model-vs-measured: metrics, and measured / model / residual series (SI) per signal,
     min/max-downsampled to ``max_points``."""
     upload = _get(session, upload_id)
-    result = comparison.get_result(session, upload_id, comparison.COMPARISON)
+    result = results.get(session, upload_id, ResultKind.COMPARISON)
     if result is None:
         why = f": {upload.error}" if upload.error else ""
         raise HTTPException(
@@ -374,7 +376,7 @@ def get_comparison(
 def _limits(session: Session, upload: Upload, payload: dict[str, Any]) -> dict[str, Any] | None:
     if upload.axis_id is None:
         return None
-    return comparison.residual_limits(session, upload.axis_id, payload.get("units") or {})
+    return alarms.residual_limits(session, upload.axis_id, payload.get("units") or {})
 
 
 def _series_json(
