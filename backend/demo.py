@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from sqlalchemy import select
 
+from backend import units
 from backend.db import Database
 from backend.demo_traces import simulated_trace_xml
 from backend.models import Axis, Job, Machine
@@ -156,7 +157,7 @@ def demo_uploads() -> list[DemoFile]:
         machine=MACHINE_NAME,
         axis="Y2",
         direction="-",
-        feed_m_s=20000 * uploads.MM_PER_MIN,
+        feed_m_s=units.m_s(20000.0),
         label=DEMO_LABEL,
         is_demo=True,
         recorded_at=datetime(2026, 3, 2, 10, 0, tzinfo=UTC),
@@ -194,7 +195,7 @@ def _y1_meta(when: datetime) -> uploads.UploadMeta:
         machine=MACHINE_NAME,
         axis="Y1",
         direction="+",
-        feed_m_s=10000 * uploads.MM_PER_MIN,
+        feed_m_s=units.m_s(10000.0),
         recorded_at=when,
         label=DEMO_LABEL,
         is_demo=True,

@@ -28,6 +28,8 @@ from sqlalchemy import (
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 from sqlalchemy.types import TypeDecorator
 
+from backend.states import AlarmStatus, JobStatus, UploadStatus, one_of
+
 
 def utcnow() -> datetime:
     return datetime.now(UTC)
@@ -139,7 +141,7 @@ class Upload(Base):
     feed_m_s: Mapped[float | None] = mapped_column(Float, nullable=True)
     recorded_at: Mapped[datetime | None] = mapped_column(UTCDateTime, nullable=True)
     received_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
-    status: Mapped[str] = mapped_column(String(16), default="stored")
+    status: Mapped[str] = mapped_column(String(16), default=UploadStatus.STORED)
     error: Mapped[str | None] = mapped_column(Text, nullable=True)
     is_demo: Mapped[bool] = mapped_column(Boolean, default=False)
     label: Mapped[str] = mapped_column(String(128), default="")
@@ -221,14 +223,12 @@ class Job(Base):
     """A unit of processing for an upload, run off the request path."""
 
     __tablename__ = "jobs"
-    __table_args__ = (
-        CheckConstraint("status IN ('queued', 'processing', 'done', 'failed')", name="job_status"),
-    )
+    __table_args__ = (CheckConstraint(one_of("status", JobStatus), name="job_status"),)
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     upload_id: Mapped[int] = mapped_column(ForeignKey("uploads.id", ondelete="CASCADE"))
     kind: Mapped[str] = mapped_column(String(32))
-    status: Mapped[str] = mapped_column(String(16), default="queued")
+    status: Mapped[str] = mapped_column(String(16), default=JobStatus.QUEUED)
     progress: Mapped[float] = mapped_column(Float, default=0.0)
     message: Mapped[str] = mapped_column(Text, default="")
     error: Mapped[str | None] = mapped_column(Text, nullable=True)
@@ -372,15 +372,13 @@ class Alarm(Base):
     """A raised alarm with what triggered it; acknowledged and cleared by people/rules."""
 
     __tablename__ = "alarms"
-    __table_args__ = (
-        CheckConstraint("status IN ('active', 'acknowledged', 'cleared')", name="alarm_status"),
-    )
+    __table_args__ = (CheckConstraint(one_of("status", AlarmStatus), name="alarm_status"),)
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     axis_id: Mapped[int] = mapped_column(ForeignKey("axes.id", ondelete="CASCADE"))
     source: Mapped[str] = mapped_column(String(64))
     severity: Mapped[str] = mapped_column(String(16))
-    status: Mapped[str] = mapped_column(String(16), default="active")
+    status: Mapped[str] = mapped_column(String(16), default=AlarmStatus.ACTIVE)
     message: Mapped[str] = mapped_column(Text)
     explanation: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
     sensor_doubtful: Mapped[bool] = mapped_column(Boolean, default=False)

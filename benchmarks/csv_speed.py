@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import csv
 import statistics
+import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -34,26 +35,10 @@ import pandas as pd
 
 from backend.ingest.csv_trace import UNITS, parse_csv_trace
 
-AXES = ("X1", "Y1", "Z1", "S1")
-QUANTITIES = (
-    "ActualPosition",
-    "ActualVelocity",
-    "ActualAcceleration",
-    "CommandPosition",
-    "CommandVelocity",
-    "CommandAcceleration",
-    "CurrentFeedback",
-    "DCBusVoltage",
-    "OutputCurrent",
-    "OutputVoltage",
-    "OutputPower",
-)
-COLUMNS = [f"{a}_{q}" for a in AXES for q in QUANTITIES] + [
-    "M1_CURRENT_PROGRAM_NUMBER",
-    "M1_sequence_number",
-    "M1_CURRENT_FEEDRATE",
-    "Machining_Process",
-]
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the tests' column names
+from tests.backend.ingest.mill_columns import AXES
+from tests.backend.ingest.mill_columns import MILL_COLUMNS as COLUMNS
+
 T_S = 0.1  # s, sample period of the exports
 _BYTES_PER_ROW = 270.0  # measured once for the values below; only used to size the file
 

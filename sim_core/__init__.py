@@ -75,14 +75,11 @@ from .control import (
 from .failure_modes import FAILURE_MODES, DebounceConfig, FailureMode, debounce, likely_causes
 from .health import (
     LoadFactorAssessment,
-    PLBCheck,
-    SensorHealth,
     assess_load_factor,
     classify,
     fit_feed_law,
     load_factor,
     load_factor_estimate,
-    sensor_health,
 )
 from .identification import Identification, IdentificationError, identify
 from .life import (
@@ -93,7 +90,6 @@ from .life import (
     basic_life,
     duty_from_series,
     life_hours,
-    remaining_useful_life,
 )
 from .machines import GEISS_AXES, GEISS_GANTRY, Axis, AxisParams, GantryParams
 from .parameters import model_parameters, parameter_names, with_overrides
@@ -112,6 +108,7 @@ from .reduced import ReducedParams, replay_reduced
 from .residuals import Comparison, compare, move_metrics, replay, residual_metrics
 from .results import SimulationError, SimulationResult
 from .scenarios import run_scenario, warm_up
+from .sensor_health import PLBCheck, SensorHealth, sensor_health
 from .simulation import simulate
 from .uncertainty import (
     Estimate,
@@ -119,6 +116,7 @@ from .uncertainty import (
     confident_exceedance,
     exceedance_probability,
 )
+from .wear_forecast import remaining_useful_life
 
 __all__: list[str] = [
     # drive model (sim_core.simulation, .scenarios, .parameters, .machines, .profiles, ...)

@@ -81,8 +81,8 @@ U_FEED_EXPONENT_TABLE_7_3 = 0.0581
 rounding to 3 decimals. One common intercept would give 0.0905 (18 dof), but the four series
 differ in level, so the per-series fit is the right model."""
 
-NORMAL_WORK_FEED_MM_MIN = 30000.0
-"""Highest feed of "normal work", mm/min. Sec. 8.1.4, beside Table 8-3: "Normal working
+NORMAL_WORK_FEED_M_S = 30000.0 / 60e3
+"""Highest feed of "normal work", m/s (30000 mm/min). Sec. 8.1.4, beside Table 8-3: "Normal working
 conditions occurs when federate is not higher than 30000 (mm/min) and load factor of AE is
 not higher twice the baseline"; sec. 7.3 calls 40000-50000 mm/min "not common to use in
 normal working operations"."""
@@ -110,14 +110,14 @@ class FeedLaw:
     """Fitted feed dependence ``RMS = RMS_ref (feed / feed_ref)^k``.
 
     ``k`` (1) with its standard error ``u_k`` (1) and the fit's degrees of freedom ``dof``,
-    ``rms_ref`` (V) at ``feed_ref_mm_min`` (mm/min; the geometric mean feed of the fit, where
+    ``rms_ref`` (V) at ``feed_ref_m_s`` (m/s; the geometric mean feed of the fit, where
     ``rms_ref`` is best determined), ``n`` records used, ``source`` for the budget.
     """
 
     k: float = param("1", "feed exponent")
     u_k: float = param("1", "standard error of k")
-    rms_ref: float = param("V", "fitted RMS at feed_ref_mm_min (first group)")
-    feed_ref_mm_min: float = param("mm/min", "reference feed")
+    rms_ref: float = param("V", "fitted RMS at feed_ref_m_s (first group)")
+    feed_ref_m_s: float = param("m/s", "reference feed")
     n: int = param("-", "number of records in the fit")
     dof: float = param("1", "degrees of freedom of u_k (records - intercepts - 1)", math.inf)
     source: str = param("-", "where the law comes from", "fit_feed_law")
@@ -125,7 +125,7 @@ class FeedLaw:
     def __post_init__(self) -> None:
         require(math.isfinite(self.k), self, "k", "finite")
         require(math.isfinite(self.u_k) and self.u_k >= 0, self, "u_k", ">= 0")
-        positive(self, "rms_ref", "feed_ref_mm_min")
+        positive(self, "rms_ref", "feed_ref_m_s")
         require(self.n >= 3, self, "n", ">= 3")
         require(self.dof > 0, self, "dof", "> 0")
 
@@ -134,7 +134,7 @@ FEED_LAW_TABLE_7_3 = FeedLaw(
     k=FEED_EXPONENT_TABLE_7_3,
     u_k=U_FEED_EXPONENT_TABLE_7_3,
     rms_ref=0.00932,  # slave Y- (first series) at the fit's geometric-mean feed
-    feed_ref_mm_min=26052.0,  # geometric mean of 10000 ... 50000 mm/min
+    feed_ref_m_s=26052.0 / 60e3,  # geometric mean of 10000 ... 50000 mm/min
     n=20,
     dof=15,
     source="Table 7-3 fit: ln RMS on ln feed, one intercept per series, 20 values, 15 dof",
@@ -142,22 +142,20 @@ FEED_LAW_TABLE_7_3 = FeedLaw(
 """The feed law of Table 7-3 (``fit_feed_law`` on its 20 RMS values, one group per series)."""
 
 
-def fit_feed_law(
-    feed_mm_min: ArrayLike, rms: ArrayLike, groups: ArrayLike | None = None
-) -> FeedLaw:
+def fit_feed_law(feed_m_s: ArrayLike, rms: ArrayLike, groups: ArrayLike | None = None) -> FeedLaw:
     """Least-squares power law ``ln RMS = ln c_g + k ln feed`` over baseline records.
 
     Parameters
     ----------
-    feed_mm_min
-        Feed of each record, mm/min (> 0, at least two distinct values).
+    feed_m_s
+        Feed of each record, m/s (> 0, at least two distinct values).
     rms
         AE RMS of each record, V (> 0).
     groups
         Optional label per record (e.g. axis and direction): one intercept per group, one
         common exponent ``k``. ``rms_ref`` is reported for the first group.
     """
-    f = np.asarray(feed_mm_min, dtype=float).ravel()
+    f = np.asarray(feed_m_s, dtype=float).ravel()
     y = np.asarray(rms, dtype=float).ravel()
     if f.shape != y.shape or f.size < 3:
         raise ValueError("need >= 3 (feed, rms) pairs of equal length")
@@ -196,8 +194,8 @@ def load_factor(
     rms: float,
     baseline_rms: float,
     *,
-    feed_mm_min: float | None = None,
-    baseline_feed_mm_min: float | None = None,
+    feed_m_s: float | None = None,
+    baseline_feed_m_s: float | None = None,
     feed_exponent: float = FEED_EXPONENT_TABLE_7_3,
 ) -> float:
     """AE load factor ``a = RMS / (RMS_0 (feed / feed_0)^k)``, 1 (sec. 8.1.4, Table 8-3).
@@ -208,8 +206,8 @@ def load_factor(
     ----------
     rms, baseline_rms
         RMS of the record and of the baseline, V (> 0).
-    feed_mm_min, baseline_feed_mm_min
-        Feeds of record and baseline, mm/min; both or neither.
+    feed_m_s, baseline_feed_m_s
+        Feeds of record and baseline, m/s; both or neither.
     feed_exponent
         ``k`` of ``RMS ~ feed^k`` (:func:`fit_feed_law`), 1.
 
@@ -220,21 +218,21 @@ def load_factor(
     >>> a = load_factor(0.022, 0.004)
     >>> a, classify(a), f_w_from_load_factor(a)
     (5.5, 'high_wear', 1.6)
-    >>> round(load_factor(0.0107, 0.004, feed_mm_min=20000.0, baseline_feed_mm_min=10000.0), 3)
+    >>> round(load_factor(0.0107, 0.004, feed_m_s=20000 / 60e3, baseline_feed_m_s=10000 / 60e3), 3)
     1.184
     """
-    return rms / (baseline_rms * feed_scale(feed_mm_min, baseline_feed_mm_min, feed_exponent))
+    return rms / (baseline_rms * feed_scale(feed_m_s, baseline_feed_m_s, feed_exponent))
 
 
-def feed_scale(feed_mm_min: float | None, baseline_feed_mm_min: float | None, k: float) -> float:
+def feed_scale(feed_m_s: float | None, baseline_feed_m_s: float | None, k: float) -> float:
     """Baseline scaling ``(feed / feed_0)^k`` for a record at another feed, 1."""
-    if (feed_mm_min is None) != (baseline_feed_mm_min is None):
-        raise ValueError("give both feed_mm_min and baseline_feed_mm_min, or neither")
-    if feed_mm_min is None or baseline_feed_mm_min is None:
+    if (feed_m_s is None) != (baseline_feed_m_s is None):
+        raise ValueError("give both feed_m_s and baseline_feed_m_s, or neither")
+    if feed_m_s is None or baseline_feed_m_s is None:
         return 1.0
-    if not (feed_mm_min > 0 and baseline_feed_mm_min > 0):
-        raise ValueError("feeds must be > 0 mm/min")
-    return float((feed_mm_min / baseline_feed_mm_min) ** k)
+    if not (feed_m_s > 0 and baseline_feed_m_s > 0):
+        raise ValueError("feeds must be > 0 m/s")
+    return float((feed_m_s / baseline_feed_m_s) ** k)
 
 
 @dataclass(frozen=True)
@@ -323,8 +321,8 @@ def load_factor_budget(
     *,
     repeatability: Repeatability,
     baseline_n: int | None = None,
-    feed_mm_min: float | None = None,
-    baseline_feed_mm_min: float | None = None,
+    feed_m_s: float | None = None,
+    baseline_feed_m_s: float | None = None,
     feed_law: FeedLaw = FEED_LAW_TABLE_7_3,
     budget: UncertaintyBudget | None = None,
     terms: Sequence[str] = SAME_MOUNTING_TERMS,
@@ -342,8 +340,8 @@ def load_factor_budget(
         Of one record's RMS (:func:`record_repeatability`).
     baseline_n
         Records in the baseline (its dof is ``n - 1``); ``None``: taken as exact.
-    feed_mm_min, baseline_feed_mm_min
-        Feeds of record and baseline, mm/min; both or neither.
+    feed_m_s, baseline_feed_m_s
+        Feeds of record and baseline, m/s; both or neither.
     feed_law
         ``k`` and ``u_k`` (default Table 7-3).
     budget
@@ -361,7 +359,7 @@ def load_factor_budget(
 
     >>> b = load_factor_budget(0.022, Estimate(0.004, 0.00016), baseline_n=5,
     ...     repeatability=Repeatability(0.10, 3.0, 4, "capture"),
-    ...     feed_mm_min=30000.0, baseline_feed_mm_min=10000.0)
+    ...     feed_m_s=30000 / 60e3, baseline_feed_m_s=10000 / 60e3)
     >>> round(b.estimate.value, 3), round(b.estimate.u_rel, 3), round(b.dof, 1)
     (1.511, 0.15, 14.4)
     """
@@ -372,10 +370,10 @@ def load_factor_budget(
     if not (rms > 0 and baseline.value > 0):
         raise ValueError(f"RMS {rms!r} and baseline {baseline.value!r} V must be > 0")
     k = feed_law.k
-    scale = feed_scale(feed_mm_min, baseline_feed_mm_min, k)
+    scale = feed_scale(feed_m_s, baseline_feed_m_s, k)
     ln_f = 0.0  # feed_scale has checked: both feeds or neither
-    if feed_mm_min is not None and baseline_feed_mm_min is not None:
-        ln_f = math.log(feed_mm_min / baseline_feed_mm_min)
+    if feed_m_s is not None and baseline_feed_m_s is not None:
+        ln_f = math.log(feed_m_s / baseline_feed_m_s)
     a = rms / (baseline.value * scale)
     n0 = baseline_n
     rows = [
@@ -422,8 +420,8 @@ def load_factor_estimate(
     rms: Estimate,
     baseline: Estimate,
     *,
-    feed_mm_min: float | None = None,
-    baseline_feed_mm_min: float | None = None,
+    feed_m_s: float | None = None,
+    baseline_feed_m_s: float | None = None,
     feed_law: FeedLaw | None = None,
     budget: UncertaintyBudget | None = None,
     terms: Sequence[str] = SAME_MOUNTING_TERMS,
@@ -441,8 +439,8 @@ def load_factor_estimate(
         rms.value,
         baseline,
         repeatability=rep,
-        feed_mm_min=feed_mm_min,
-        baseline_feed_mm_min=baseline_feed_mm_min,
+        feed_m_s=feed_m_s,
+        baseline_feed_m_s=baseline_feed_m_s,
         feed_law=FEED_LAW_TABLE_7_3 if feed_law is None else feed_law,
         budget=budget,
         terms=terms,
@@ -555,10 +553,10 @@ class NormalWork:
 
 
 def normal_work(
-    feed_mm_min: float | None,
+    feed_m_s: float | None,
     a: float | None,
     *,
-    feed_limit_mm_min: float = NORMAL_WORK_FEED_MM_MIN,
+    feed_limit_m_s: float = NORMAL_WORK_FEED_M_S,
     load_factor_limit: float = NORMAL_WORK_LOAD_FACTOR,
 ) -> NormalWork:
     """Normal work: feed <= 30000 mm/min and AE <= 2x baseline (sec. 8.1.4); else flagged.
@@ -569,16 +567,18 @@ def normal_work(
     record at 30000 mm/min (2.75x ... 5.5x) so the feed limit would never bind. A failed
     criterion flags the record; an unknown one (no feed, no baseline) leaves it ``unknown``.
 
-    >>> normal_work(30000.0, 1.8).state, normal_work(40000.0, 1.1).reasons
+    >>> normal_work(30000 / 60e3, 1.8).state, normal_work(40000 / 60e3, 1.1).reasons
     (<WorkState.NORMAL: 'normal'>, ('feed 40000 mm/min above 30000 mm/min',))
     """
     reasons = []
-    feed_ok = None if feed_mm_min is None else bool(feed_mm_min <= feed_limit_mm_min)
+    feed_ok = None if feed_m_s is None else bool(feed_m_s <= feed_limit_m_s)
     ae_ok = None if a is None else bool(a <= load_factor_limit)
-    if feed_ok is None:
+    if feed_m_s is None:
         reasons.append("feed unknown")
     elif not feed_ok:
-        reasons.append(f"feed {feed_mm_min:.0f} mm/min above {feed_limit_mm_min:.0f} mm/min")
+        reasons.append(  # in mm/min, the unit of the CNC program and of sec. 8.1.4
+            f"feed {feed_m_s * 60e3:.0f} mm/min above {feed_limit_m_s * 60e3:.0f} mm/min"
+        )
     if ae_ok is None:
         reasons.append("no load factor (no baseline)")
     elif not ae_ok:

@@ -26,10 +26,6 @@ from numpy.typing import ArrayLike
 
 from ._fields import non_negative, param, positive, require
 
-# Issue 16 moved the trend RUL to sim_core.wear_forecast; sim_core/__init__ still imports it
-# from here. Drop this re-export once __init__ imports it from .wear_forecast.
-from .wear_forecast import remaining_useful_life as remaining_useful_life
-
 ReliabilityTable = Literal["ISO 3408-5", "ISO 281:2007"]
 
 A1_ISO_3408_5: dict[float, float] = {

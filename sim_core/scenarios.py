@@ -58,7 +58,7 @@ def run_scenario(
     profile: str,
     *,
     target: float | None = None,
-    feed_mm_min: float | None = None,
+    speed: float | None = None,
     duration_s: float | None = None,
     overrides: Mapping[str, float] | None = None,
 ) -> SimulationResult:
@@ -73,8 +73,9 @@ def run_scenario(
     target : float, optional
         End position (step, ramp, trapezoid) or peak (sine, triangle) in m | rad; default a
         short move from the start. Linear axes start at ``x_min``, rotary axes at 0.
-    feed_mm_min : float, optional
-        Feed in mm/min (rotary axes: deg/min); default 10000 mm/min, 3600 deg/min.
+    speed : float, optional
+        Feed, m/s (rotary axes: rad/s); default 1/6 m/s (10000 mm/min), pi/3 rad/s
+        (3600 deg/min).
     duration_s : float, optional
         Default: the move plus 0.5 s settling.
     overrides : mapping, optional
@@ -84,7 +85,7 @@ def run_scenario(
     Examples
     --------
     >>> from sim_core import run_scenario
-    >>> r = run_scenario("Y", "trapezoid", target=0.5, feed_mm_min=30000)
+    >>> r = run_scenario("Y", "trapezoid", target=0.5, speed=0.5)  # 30000 mm/min
     >>> cols = r.columns(max_points=1000)
     >>> "skew_um" in cols and "Y2_following_error_um" in cols and len(cols["t_s"]) <= 1000
     True
@@ -107,11 +108,11 @@ def run_scenario(
     else:
         axes = [with_overrides(a, overrides) for a in axes]
     kind = axes[0].kind
-    if feed_mm_min is None:
-        feed_mm_min = 10000.0 if kind == "linear" else 3600.0
-    if not (isinstance(feed_mm_min, int | float) and feed_mm_min > 0):
-        raise ValueError(f"feed_mm_min = {feed_mm_min!r}: must be > 0")
-    v = feed_mm_min / 60e3 if kind == "linear" else math.radians(feed_mm_min / 60.0)
+    if speed is None:  # chosen: 10000 mm/min, the thesis's baseline feed; 3600 deg/min
+        speed = 10000.0 / 60e3 if kind == "linear" else math.radians(3600.0 / 60.0)
+    if not (isinstance(speed, int | float) and speed > 0):
+        raise ValueError(f"speed = {speed!r}: must be > 0")
+    v = float(speed)
     a_max = 2.0 if kind == "linear" else 20.0  # m/s^2 | rad/s^2, chosen
     x0 = axes[0].x_min if kind == "linear" else 0.0
     prof = _scenario_profile(kind, profile, x0, target, v, a_max)

@@ -10,6 +10,8 @@ from pydantic import Field
 from sqlalchemy.orm import Session
 
 from backend.db import Database
+from backend.models import Axis, Upload
+from backend.services import rows
 from backend.settings import Settings
 
 
@@ -35,5 +37,21 @@ ReadSessionDep = Annotated[Session, Depends(read_session)]
 
 # A row id in a path: positive and within SQLite's / PostgreSQL's 64-bit INTEGER.
 RowId = Annotated[int, Path(ge=1, le=2**63 - 1, description="row id")]
+
+
+def axis_in_path(machine: str, axis: str, session: ReadSessionDep) -> Axis:
+    """The axis the path names (``/machines/{machine}/axes/{axis}``), or a 404."""
+    return rows.axis_named(session, machine, axis)
+
+
+def upload_in_path(upload_id: RowId, session: ReadSessionDep) -> Upload:
+    """The upload the path names (``/uploads/{upload_id}``), or a 404."""
+    return rows.upload(session, upload_id)
+
+
+# Rows of the request's read session: for routes that read (a writing route looks its
+# row up in its own write transaction with backend.services.rows).
+AxisDep = Annotated[Axis, Depends(axis_in_path)]
+UploadDep = Annotated[Upload, Depends(upload_in_path)]
 # The same in a request body.
 RowIdField = Annotated[int, Field(ge=1, le=2**63 - 1)]

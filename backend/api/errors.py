@@ -9,6 +9,7 @@ from fastapi.responses import JSONResponse
 from sqlalchemy.exc import OperationalError
 from starlette.exceptions import HTTPException
 
+from backend.errors import NotFoundError
 from backend.ingest.errors import IngestError
 from backend.services.machines import MachineError
 from backend.services.uploads import UploadError
@@ -37,6 +38,10 @@ def install(app: FastAPI) -> None:
     @app.exception_handler(IngestError)
     async def _ingest(_: Request, exc: IngestError) -> JSONResponse:
         return error_body(exc.status_code, exc.message, exc.field)
+
+    @app.exception_handler(NotFoundError)
+    async def _not_found(_: Request, exc: NotFoundError) -> JSONResponse:
+        return error_body(404, exc.message, exc.field)
 
     @app.exception_handler(HTTPException)
     async def _http(_: Request, exc: HTTPException) -> JSONResponse:

@@ -7,9 +7,9 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from backend import units
 from backend.models import Axis, Job, Machine, Upload
 from backend.services.machines import display_scale
-from backend.services.uploads import MM_PER_MIN
 
 
 class HealthOut(BaseModel):
@@ -266,7 +266,9 @@ class UploadOut(BaseModel):
             size_bytes=upload.size_bytes,
             sha256=upload.sha256,
             direction=upload.direction,
-            feed_mm_min=None if upload.feed_m_s is None else round(upload.feed_m_s / MM_PER_MIN, 6),
+            feed_mm_min=None
+            if upload.feed_m_s is None
+            else round(upload.feed_m_s * units.MM_MIN_PER_M_S, 6),
             recorded_at=upload.recorded_at,
             received_at=upload.received_at,
             status=upload.status,

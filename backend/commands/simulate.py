@@ -10,6 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
+from backend import units
+from sim_core.machines import axes_for
+
 PROFILES = ("step", "ramp", "trapezoid", "sine", "triangle")
 AXES = ("X", "Y1", "Y2", "Y", "Z", "B", "C")
 
@@ -93,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
             args.axis,
             args.profile,
             target=target,
-            feed_mm_min=args.feed_mm_min,
+            speed=units.feed_si(args.feed_mm_min, axes_for(args.axis)[0].kind),
             duration_s=args.duration_s,
             overrides=overrides,
         )

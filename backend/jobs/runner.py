@@ -12,15 +12,17 @@ import logging
 import threading
 import time
 import traceback
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 from sqlalchemy import select, update
+from sqlalchemy.orm import Session
 
 from backend.db import Database
 from backend.ingest.errors import IngestError
 from backend.models import Job, Upload, utcnow
 from backend.observability import metrics
+from backend.states import JobKind, JobStatus, UploadStatus
 
 log = logging.getLogger(__name__)
 
@@ -93,8 +95,8 @@ class JobRunner:
         with self.db.write() as session:
             result = session.execute(
                 update(Job)
-                .where(Job.status == "processing")
-                .values(status="queued", message="re-queued after a restart")
+                .where(Job.status == JobStatus.PROCESSING)
+                .values(status=JobStatus.QUEUED, message="re-queued after a restart")
             )
             return int(result.rowcount or 0)  # type: ignore[attr-defined]
 
@@ -123,26 +125,7 @@ class JobRunner:
             self._wake.clear()
 
     def _claim(self) -> JobContext | None:
-        with self.db.write() as session:
-            # SKIP LOCKED: several runners on PostgreSQL never wait on, or take, the same row
-            # (SQLite ignores it; BEGIN IMMEDIATE already serialises writers there).
-            job = session.scalar(
-                select(Job)
-                .where(Job.status == "queued")
-                .order_by(Job.id)
-                .limit(1)
-                .with_for_update(skip_locked=True)
-            )
-            if job is None:
-                return None
-            job.status = "processing"
-            job.attempts += 1
-            job.started_at = utcnow()
-            job.progress = 0.0
-            job.error = None
-            upload = session.get_one(Upload, job.upload_id)
-            upload.status = "processing"
-            return JobContext(self.db, job.id, job.upload_id, job.kind)
+        return claim(self.db)
 
     def run_claimed(self, ctx: JobContext) -> None:
         """Run a job claimed elsewhere (a queue worker) and record its outcome."""
@@ -175,7 +158,7 @@ class JobRunner:
     def _finish(self, ctx: JobContext, error: str | None) -> None:
         with self.db.write() as session:
             job = session.get_one(Job, ctx.job_id)
-            job.status = "failed" if error else "done"
+            job.status = JobStatus.FAILED if error else JobStatus.DONE
             job.error = error
             job.finished_at = utcnow()
             if not error:
@@ -187,37 +170,78 @@ class JobRunner:
             ).all()
             # A calibration that the trace cannot support is the calibration's failure (its
             # job says why and which move to record), not the upload's: its data stay good.
-            states = [st for kind, st in jobs if not (kind in OWN_FAILURE and st == "failed")]
+            states = [
+                st for kind, st in jobs if not (kind in OWN_FAILURE and st == JobStatus.FAILED)
+            ]
             upload.status = _upload_status(states)
             if not (error and ctx.kind in OWN_FAILURE):
                 upload.error = error
 
 
-OWN_FAILURE = ("calibrate",)
+def claim(db: Database, job_id: int | None = None, worker: str | None = None) -> JobContext | None:
+    """Mark a queued job processing and return its context: job ``job_id`` if it is still
+    queued, else the oldest queued job; ``None`` when there is none.
+
+    The one claim of a job, for the in-process runner and for queue workers (who call it
+    while holding the job's lock). SKIP LOCKED: several claimants on PostgreSQL never wait
+    on, or take, the same row (SQLite ignores it; BEGIN IMMEDIATE serialises writers).
+    """
+    with db.write() as session:
+        query = select(Job).where(Job.status == JobStatus.QUEUED)
+        query = query.where(Job.id == job_id) if job_id is not None else query.order_by(Job.id)
+        job = session.scalar(query.limit(1).with_for_update(skip_locked=True))
+        if job is None:
+            return None
+        job.status = JobStatus.PROCESSING
+        job.attempts += 1
+        job.started_at = utcnow()
+        job.progress = 0.0
+        job.error = None
+        if worker is not None:
+            job.message = f"running on {worker}"
+        session.get_one(Upload, job.upload_id).status = UploadStatus.PROCESSING
+        return JobContext(db, job.id, job.upload_id, job.kind)
+
+
+OWN_FAILURE = (JobKind.CALIBRATE,)
 """Job kinds whose failure leaves the upload's status alone (shown on the job only)."""
 
 
-def _upload_status(job_states: list[str]) -> str:
-    if "failed" in job_states:
-        return "failed"
-    if "processing" in job_states:
-        return "processing"
-    if "queued" in job_states:
-        return "queued"
-    return "done"
+def _upload_status(job_states: list[str]) -> UploadStatus:
+    """The upload's status from its jobs': the first of failed, processing, queued, else done."""
+    for state in (JobStatus.FAILED, JobStatus.PROCESSING, JobStatus.QUEUED):
+        if state in job_states:
+            return UploadStatus(state.value)
+    return UploadStatus.DONE
+
+
+def requeue(
+    session: Session,
+    upload_id: int,
+    message: str,
+    *,
+    status: JobStatus | None = None,
+    kinds: Sequence[str] | None = None,
+) -> int:
+    """Queue an upload's jobs again (those in ``status`` and of ``kinds``, each when given)
+    inside the caller's transaction; the upload is queued when any was. Returns how many."""
+    query = update(Job).where(Job.upload_id == upload_id)
+    if status is not None:
+        query = query.where(Job.status == status)
+    if kinds is not None:
+        query = query.where(Job.kind.in_(kinds))
+    values = {"status": JobStatus.QUEUED, "error": None, "progress": 0.0, "message": message}
+    count = int(session.execute(query.values(**values)).rowcount or 0)  # type: ignore[attr-defined]
+    if count:
+        session.execute(
+            update(Upload)
+            .where(Upload.id == upload_id)
+            .values(status=UploadStatus.QUEUED, error=None)
+        )
+    return count
 
 
 def retry(db: Database, upload_id: int) -> int:
     """Queue the failed jobs of an upload again; return how many."""
     with db.write() as session:
-        result = session.execute(
-            update(Job)
-            .where(Job.upload_id == upload_id, Job.status == "failed")
-            .values(status="queued", error=None, progress=0.0, message="retry requested")
-        )
-        count = int(result.rowcount or 0)  # type: ignore[attr-defined]
-        if count:
-            session.execute(
-                update(Upload).where(Upload.id == upload_id).values(status="queued", error=None)
-            )
-        return count
+        return requeue(session, upload_id, "retry requested", status=JobStatus.FAILED)

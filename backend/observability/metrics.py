@@ -20,6 +20,7 @@ from sqlalchemy import func, select
 
 from backend.db import Database
 from backend.models import Alarm, Job, Upload
+from backend.states import JobStatus
 
 REQUEST_SECONDS = Histogram(
     "axiswatch_http_request_duration_seconds",
@@ -42,11 +43,12 @@ JOB_SECONDS = Histogram(
     buckets=(0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0, 30.0, 60.0, 120.0, 300.0, 900.0, 3600.0),
 )
 
-JOB_STATES = ("queued", "processing", "done", "failed")
+JOB_STATES = tuple(JobStatus)
 
 
 def observe_job(kind: str, seconds: float, *, ok: bool) -> None:
-    JOB_SECONDS.labels(kind=kind, outcome="done" if ok else "failed").observe(seconds)
+    outcome = JobStatus.DONE if ok else JobStatus.FAILED
+    JOB_SECONDS.labels(kind=kind, outcome=outcome).observe(seconds)
 
 
 class DatabaseCollector(Collector):

@@ -21,6 +21,7 @@ from backend.db import Database
 from backend.models import Job
 from backend.queue import broker as broker_mod
 from backend.queue.leases import reap, require_postgres
+from backend.states import JobStatus
 
 log = logging.getLogger(__name__)
 
@@ -75,7 +76,7 @@ class QueueDispatcher:
         """Send a message for each queued job not sent yet in this episode; return how many."""
         with self.db.read() as session:
             rows = session.execute(
-                select(Job.id, Job.attempts).where(Job.status == "queued").order_by(Job.id)
+                select(Job.id, Job.attempts).where(Job.status == JobStatus.QUEUED).order_by(Job.id)
             ).all()
         now = time.monotonic()
         queued = {(int(job_id), int(attempts)) for job_id, attempts in rows}

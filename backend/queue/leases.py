@@ -16,8 +16,10 @@ from contextlib import contextmanager
 from sqlalchemy import Connection, select, text, update
 
 from backend.db import Database
+from backend.jobs import runner
 from backend.jobs.runner import JobContext
-from backend.models import Job, Upload, utcnow
+from backend.models import Job
+from backend.states import JobStatus
 
 log = logging.getLogger(__name__)
 
@@ -57,28 +59,13 @@ def job_lock(db: Database, job_id: int) -> Iterator[bool]:
 
 def claim(db: Database, job_id: int, worker: str) -> JobContext | None:
     """Mark job ``job_id`` processing if it is still queued (call while holding its lock)."""
-    with db.write() as session:
-        job = session.scalar(
-            select(Job)
-            .where(Job.id == job_id, Job.status == "queued")
-            .with_for_update(skip_locked=True)
-        )
-        if job is None:
-            return None
-        job.status = "processing"
-        job.attempts += 1
-        job.started_at = utcnow()
-        job.progress = 0.0
-        job.error = None
-        job.message = f"running on {worker}"
-        session.get_one(Upload, job.upload_id).status = "processing"
-        return JobContext(db, job.id, job.upload_id, job.kind)
+    return runner.claim(db, job_id, worker)
 
 
 def reap(db: Database) -> list[int]:
     """Queue again every ``processing`` job whose worker is gone; return their ids."""
     with db.read() as session:
-        candidates = list(session.scalars(select(Job.id).where(Job.status == "processing")))
+        candidates = list(session.scalars(select(Job.id).where(Job.status == JobStatus.PROCESSING)))
     if not candidates:
         return []
     requeued: list[int] = []
@@ -99,8 +86,8 @@ def _requeue_if_orphaned(conn: Connection, job_id: int) -> bool:
         # Re-checked under the lock: the owner may have finished since the candidates query.
         result = conn.execute(
             update(Job)
-            .where(Job.id == job_id, Job.status == "processing")
-            .values(status="queued", message="re-queued: its worker was lost")
+            .where(Job.id == job_id, Job.status == JobStatus.PROCESSING)
+            .values(status=JobStatus.QUEUED, message="re-queued: its worker was lost")
         )
         return bool(result.rowcount)
     finally:

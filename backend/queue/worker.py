@@ -26,6 +26,7 @@ from backend.models import Job
 from backend.queue import broker as broker_mod
 from backend.queue.leases import claim, job_lock, reap, require_postgres
 from backend.settings import Settings
+from backend.states import JobStatus
 
 log = logging.getLogger(__name__)
 
@@ -68,7 +69,7 @@ def process_job(job_id: int) -> None:
 
 def _is_queued(db: Database, job_id: int) -> bool:
     with db.read() as session:
-        return session.scalar(select(Job.status).where(Job.id == job_id)) == "queued"
+        return session.scalar(select(Job.status).where(Job.id == job_id)) == JobStatus.QUEUED
 
 
 def run(settings: Settings, *, threads: int = 1, name: str | None = None) -> int:

@@ -1,6 +1,7 @@
 """Alarm rules, evaluated after every assessment: raise with debounce, clear, explain.
 
-Rules per axis (JSON, :data:`DEFAULT_RULES` until an engineer changes them):
+Rules per axis (:mod:`backend.services.alarm_rules`, the defaults until an engineer
+changes them):
 ``ae_high_wear`` / ``ae_elevated`` on the AE load factor (JCGM 106 decision: the limit is
 exceeded with probability >= ``confidence``; debounce ``n`` of ``m``, clear after ``k``),
 ``residual`` on the model residual rms of ``signal`` against ``factor`` x its rms in the
@@ -20,87 +21,18 @@ from sqlalchemy.orm import Session
 
 from backend.db import Database
 from backend.models import Alarm, AlarmRules, ParameterSet, Result, SensorCheck, Upload, utcnow
-from backend.services import health, models
+from backend.services import alarm_rules, health, references
+from backend.states import OPEN_ALARM, AlarmStatus
 from backend.storage.results import ResultKind
 from sim_core import failure_modes, uncertainty
 from sim_core.calibration import estimates, significant_change
 from sim_core.sensor_health import PLBCheck, sensor_health
 
-# Chosen defaults: 5x is Table 8-3's high wear, 3x the upper edge of normal; 3 of 5 records
-# keeps one noisy record from raising; a drift of 20 % in friction is well beyond what a
-# reference fit's confidence interval spans (< 1 % on the demo traces).
-DEFAULT_RULES: dict[str, dict[str, Any]] = {
-    "ae_high_wear": {
-        "enabled": True,
-        "limit": 5.0,
-        "confidence": 0.95,
-        "severity": "alarm",
-        "n": 3,
-        "m": 5,
-        "k": 3,
-    },
-    "ae_elevated": {
-        "enabled": True,
-        "limit": 3.0,
-        "confidence": 0.95,
-        "severity": "warning",
-        "n": 3,
-        "m": 5,
-        "k": 3,
-    },
-    "residual": {
-        "enabled": True,
-        "signal": "i_q",
-        "factor": 2.0,
-        "severity": "warning",
-        "n": 2,
-        "m": 3,
-        "k": 2,
-    },
-    "drift": {
-        "enabled": True,
-        # m_L: the full model's load (when the trace tells it from J_M); J_total: the full
-        # model's whole inertia at the motor (always); m_eq: the reduced model's whole inertia
-        "parameters": ["F_c", "sigma", "m_L", "J_total", "m_eq"],
-        "relative": 0.2,
-        "severity": "warning",
-    },
-}
-_INTS = ("n", "m", "k")
 
-
-def rules_for(session: Session, axis_id: int) -> dict[str, dict[str, Any]]:
+def rules_for(session: Session, axis_id: int) -> alarm_rules.RuleSet:
+    """The axis's rules: its stored overrides over the defaults."""
     row = session.get(AlarmRules, axis_id)
-    merged = {k: dict(v) for k, v in DEFAULT_RULES.items()}
-    if row is not None:
-        for name, rule in row.rules.items():
-            merged.setdefault(name, {}).update(rule)
-    return merged
-
-
-def validate_rules(rules: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """Refuse unknown rules and bad values with a message naming them."""
-    out: dict[str, dict[str, Any]] = {}
-    for name, rule in rules.items():
-        if name not in DEFAULT_RULES:
-            raise ValueError(f"unknown rule {name!r}; rules are {', '.join(DEFAULT_RULES)}")
-        if not isinstance(rule, dict):
-            raise ValueError(f"rule {name!r} must be an object")
-        for key, value in rule.items():
-            if key not in DEFAULT_RULES[name]:
-                raise ValueError(f"rule {name!r} has no setting {key!r}")
-            expected = type(DEFAULT_RULES[name][key])
-            if expected is float and isinstance(value, int) and not isinstance(value, bool):
-                value = float(value)
-            if not isinstance(value, expected):
-                raise ValueError(f"{name}.{key} must be {expected.__name__}")
-        merged = {**DEFAULT_RULES[name], **rule}
-        if all(k in merged for k in _INTS):  # DebounceConfig checks 1 <= n <= m, k >= 1
-            failure_modes.DebounceConfig(**{k: merged[k] for k in _INTS})
-        if "confidence" in merged and not 0.5 <= merged["confidence"] < 1:
-            raise ValueError(f"{name}.confidence must be in [0.5, 1)")
-        out[name] = rule
-    return out
+    return alarm_rules.DEFAULT.merged(row.rules if row is not None else {})
 
 
 def sensor_state(session: Session, axis_id: int) -> dict[str, Any] | None:
@@ -132,37 +64,39 @@ def evaluate(db: Database, axis_id: int) -> None:
         points = [
             p for p in health.axis_evaluations(session, axis_id) if "a" in p and not p["spike"]
         ]
-        for name in ("ae_high_wear", "ae_elevated"):
-            rule = rules[name]
-            if not rule["enabled"]:
+        for name, rule in (
+            ("ae_high_wear", rules.ae_high_wear),
+            ("ae_elevated", rules.ae_elevated),
+        ):
+            if not rule.enabled:
                 continue
             over = [
                 uncertainty.confident_exceedance(
                     p["a"],
                     p["u"],
-                    rule["limit"],
-                    rule["confidence"],
+                    rule.limit,
+                    rule.confidence,
                     # few records: Student's t, not the normal (null: infinite dof)
                     dof=p.get("dof") or math.inf,
                 )
                 for p in points
             ]
-            triggers = [p for p, o in zip(points, over, strict=True) if o][-rule["n"] :]
+            triggers = [p for p, o in zip(points, over, strict=True) if o][-rule.n :]
             _apply(
                 session,
                 axis_id,
                 name,
-                rule,
+                (rule.severity, rule.debounce()),
                 over,
                 doubtful,
-                f"AE load factor confidently above {rule['limit']:g}x baseline in "
-                f"{rule['n']} of the last {rule['m']} records",
+                f"AE load factor confidently above {rule.limit:g}x baseline in "
+                f"{rule.n} of the last {rule.m} records",
                 {"records": _refs(triggers), "signals": ["ae"]},
                 "ae_class",
                 "",
             )
-        _residual_rule(session, axis_id, rules["residual"], doubtful)
-        _drift_rule(session, axis_id, rules["drift"], doubtful)
+        _residual_rule(session, axis_id, rules.residual, doubtful)
+        _drift_rule(session, axis_id, rules.drift, doubtful)
 
 
 def _refs(points: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -182,7 +116,7 @@ def _apply(
     session: Session,
     axis_id: int,
     source: str,
-    rule: dict[str, Any],
+    how: tuple[str, failure_modes.DebounceConfig],
     over: list[bool],
     doubtful: bool,
     message: str,
@@ -190,13 +124,13 @@ def _apply(
     kind: failure_modes.AlarmKind,
     signal_name: str,
 ) -> None:
-    cfg = failure_modes.DebounceConfig(n=rule.get("n", 1), m=rule.get("m", 1), k=rule.get("k", 1))
+    severity, cfg = how
     active_now = bool(over) and bool(failure_modes.debounce(over, cfg)[-1])
     open_alarm = session.scalar(
         select(Alarm).where(
             Alarm.axis_id == axis_id,
             Alarm.source == source,
-            Alarm.status.in_(("active", "acknowledged")),
+            Alarm.status.in_(OPEN_ALARM),
         )
     )
     if active_now and open_alarm is None:
@@ -205,7 +139,7 @@ def _apply(
             Alarm(
                 axis_id=axis_id,
                 source=source,
-                severity=rule["severity"],
+                severity=severity,
                 message=message,
                 sensor_doubtful=doubtful,
                 explanation={
@@ -223,15 +157,17 @@ def _apply(
             )
         )
     elif not active_now and open_alarm is not None and over:
-        open_alarm.status = "cleared"
+        open_alarm.status = AlarmStatus.CLEARED
         open_alarm.cleared_at = utcnow()
 
 
-def _residual_rule(session: Session, axis_id: int, rule: dict[str, Any], doubtful: bool) -> None:
-    if not rule["enabled"]:
+def _residual_rule(
+    session: Session, axis_id: int, rule: alarm_rules.ResidualRule, doubtful: bool
+) -> None:
+    if not rule.enabled:
         return
-    reference = models.reference_set(session, axis_id)
-    noise = (reference.fit.get("residual_rms") or {}).get(rule["signal"]) if reference else None
+    reference = references.reference_set(session, axis_id)
+    noise = (reference.fit.get("residual_rms") or {}).get(rule.signal) if reference else None
     if not noise:
         return
     rows = session.execute(
@@ -240,30 +176,31 @@ def _residual_rule(session: Session, axis_id: int, rule: dict[str, Any], doubtfu
         .where(Upload.axis_id == axis_id, Result.kind == ResultKind.COMPARISON)
     ).all()
     rows = sorted(rows, key=lambda r: (r.recorded_at or r.received_at, r.id))
-    values = [((r.payload.get("metrics") or {}).get(rule["signal"]) or {}).get("rms") for r in rows]
+    values = [((r.payload.get("metrics") or {}).get(rule.signal) or {}).get("rms") for r in rows]
     pairs = [(r, v) for r, v in zip(rows, values, strict=True) if v is not None]
-    limit = rule["factor"] * float(noise)
+    limit = rule.factor * float(noise)
     over = [v > limit for _, v in pairs]
-    triggers = [{"upload_id": r.id, "rms": v} for r, v in pairs if v > limit][-rule["n"] :]
+    triggers = [{"upload_id": r.id, "rms": v} for r, v in pairs if v > limit][-rule.n :]
     _apply(
         session,
         axis_id,
-        f"residual:{rule['signal']}",
-        rule,
+        f"residual:{rule.signal}",
+        (rule.severity, rule.debounce()),
         over,
         doubtful,
-        f"model residual of {rule['signal']} above {rule['factor']:g}x its reference "
-        f"level ({limit:.3g})",
-        {"uploads": triggers, "limit": limit, "signals": [rule["signal"]]},
+        f"model residual of {rule.signal} above {rule.factor:g}x its reference level ({limit:.3g})",
+        {"uploads": triggers, "limit": limit, "signals": [rule.signal]},
         "residual",
-        rule["signal"],
+        rule.signal,
     )
 
 
-def _drift_rule(session: Session, axis_id: int, rule: dict[str, Any], doubtful: bool) -> None:
-    if not rule["enabled"]:
+def _drift_rule(
+    session: Session, axis_id: int, rule: alarm_rules.DriftRule, doubtful: bool
+) -> None:
+    if not rule.enabled:
         return
-    reference = models.reference_set(session, axis_id)
+    reference = references.reference_set(session, axis_id)
     if reference is None:
         return
     later = session.scalars(
@@ -277,10 +214,10 @@ def _drift_rule(session: Session, axis_id: int, rule: dict[str, Any], doubtful: 
         .order_by(ParameterSet.created_at, ParameterSet.id)
     ).all()
     ref_est = _estimates(reference)
-    for name in rule["parameters"]:
+    for name in rule.parameters:
         if name not in ref_est or not later:
             continue
-        over = [_drifted(ref_est[name], _estimates(s).get(name), rule["relative"]) for s in later]
+        over = [_drifted(ref_est[name], _estimates(s).get(name), rule.relative) for s in later]
         last = later[-1]
         ref, u_ref = ref_est[name]
         now, u_now = _estimates(last).get(name, (ref, 0.0))
@@ -288,7 +225,7 @@ def _drift_rule(session: Session, axis_id: int, rule: dict[str, Any], doubtful: 
             session,
             axis_id,
             f"drift:{name}",
-            {**rule, "n": 1, "m": 1, "k": 1},
+            (rule.severity, failure_modes.DebounceConfig(n=1, m=1, k=1)),
             over,
             doubtful,
             f"fitted {name} moved {100 * (now / ref - 1):+.0f} % from the reference "
@@ -335,7 +272,7 @@ def _drifted(ref: tuple[float, float], fit: tuple[float, float] | None, relative
 def residual_limits(session: Session, axis_id: int, units: Mapping[str, str]) -> dict[str, Any]:
     """The limits the alarm rules hold residuals to, for drawing them with the residuals.
 
-    The ``residual`` rule (``alarms.DEFAULT_RULES``, per-axis overrides) raises when the rms
+    The ``residual`` rule (``alarm_rules.DEFAULT``, per-axis overrides) raises when the rms
     of one signal's residual exceeds ``factor`` x that signal's residual rms in the axis's
     reference calibration (the noise level). Returns ``{"signals": {name: {"rms_limit",
     "reference_rms", "factor", "unit"}}, "rule": {...}, "reference_set_id", "why"}``; the
@@ -343,17 +280,22 @@ def residual_limits(session: Session, axis_id: int, units: Mapping[str, str]) ->
     no reference calibration, or no residual rms of that signal in it). Values in the
     signal's SI unit.
     """
-    rule = rules_for(session, axis_id)["residual"]
-    reference = models.reference_set(session, axis_id)
-    signal = rule["signal"]
+    rule = rules_for(session, axis_id).residual
+    reference = references.reference_set(session, axis_id)
+    signal = rule.signal
     out: dict[str, Any] = {
-        "rule": {k: rule[k] for k in ("enabled", "signal", "factor", "severity")},
+        "rule": {
+            "enabled": rule.enabled,
+            "signal": rule.signal,
+            "factor": rule.factor,
+            "severity": rule.severity,
+        },
         "reference_set_id": reference.id if reference else None,
         "signals": {},
         "why": None,
     }
     noise = ((reference.fit or {}).get("residual_rms") or {}).get(signal) if reference else None
-    if not rule["enabled"]:
+    if not rule.enabled:
         out["why"] = "the residual alarm rule is disabled"
     elif reference is None:
         out["why"] = "no reference calibration yet: calibrate a healthy trace to set the limit"
@@ -361,9 +303,9 @@ def residual_limits(session: Session, axis_id: int, units: Mapping[str, str]) ->
         out["why"] = f"the reference calibration has no residual rms of {signal}"
     else:
         out["signals"][signal] = {
-            "rms_limit": rule["factor"] * float(noise),
+            "rms_limit": rule.factor * float(noise),
             "reference_rms": float(noise),
-            "factor": rule["factor"],
+            "factor": rule.factor,
             "unit": units.get(signal, "SI"),
         }
     return out

@@ -20,8 +20,9 @@ from sqlalchemy import select
 
 from backend.jobs.runner import JobContext
 from backend.models import Axis, Job, ParameterSet, Upload
-from backend.services import models
+from backend.services import references
 from backend.services.comparison import TraceInput, load_trace_input
+from backend.states import UNFINISHED_JOB, JobKind
 from sim_core import calibration, identification
 
 FIXED_BY_MACHINE = ("kv", "ff")
@@ -41,10 +42,10 @@ def run_calibrate_job(ctx: JobContext) -> None:
         upload = session.get_one(Upload, ctx.upload_id)
         axis, data = load_trace_input(session, upload)
         reference = bool(args.get("reference", True))
-        ref_set = models.reference_set(session, axis.id)
+        ref_set = references.reference_set(session, axis.id)
         method = choose_method(axis, ref_set, args.get("method") or "auto")
         if method == "full":
-            start = models.model_for(session, axis)
+            start = references.model_for(session, axis)
             row = _full(ctx, start, data, args)
         else:
             row = _reduced(ctx, session, axis, data, None if reference else ref_set)
@@ -69,12 +70,12 @@ def run_calibrate_job(ctx: JobContext) -> None:
             pending = session.scalar(
                 select(Job.id).where(
                     Job.upload_id == ctx.upload_id,
-                    Job.kind == "compare",
-                    Job.status.in_(("queued", "processing")),
+                    Job.kind == JobKind.COMPARE,
+                    Job.status.in_(UNFINISHED_JOB),
                 )
             )
             if pending is None:
-                session.add(Job(upload_id=ctx.upload_id, kind="compare"))
+                session.add(Job(upload_id=ctx.upload_id, kind=JobKind.COMPARE))
 
 
 def choose_method(axis: Axis, ref_set: ParameterSet | None, asked: str) -> str:
@@ -84,11 +85,11 @@ def choose_method(axis: Axis, ref_set: ParameterSet | None, asked: str) -> str:
         raise ValueError(f"method {asked!r}: must be auto, full or reduced")
     if asked != "auto":
         return asked
-    return "full" if axis.preset and not models.is_reduced(ref_set) else "reduced"
+    return "full" if axis.preset and not references.is_reduced(ref_set) else "reduced"
 
 
 def _full(
-    ctx: JobContext, start: models.Reference, data: TraceInput, args: dict[str, Any]
+    ctx: JobContext, start: references.Reference, data: TraceInput, args: dict[str, Any]
 ) -> dict[str, Any]:
     assert start.full is not None
     x_start = float(data.measured.get("x_L", data.x_ref)[0])
@@ -121,13 +122,13 @@ def _reduced(
 ) -> dict[str, Any]:
     """Identify the reduced closed-loop model; a drift re-fit (``drift_of`` the reference)
     starts from the reference and keeps fixed what the reference fixed."""
-    r, k_T, why = models.force_scale(axis)
+    r, k_T, why = references.force_scale(axis)
     given = {k: float(v) for k, v in (axis.parameters or {}).items() if k in FIXED_BY_MACHINE}
     sources = dict(axis.parameter_sources or {})
     start = None
     fixed = dict(given)
-    if drift_of is not None and models.is_reduced(drift_of):
-        start = models.reduced_params(axis, drift_of.values)
+    if drift_of is not None and references.is_reduced(drift_of):
+        start = references.reduced_params(axis, drift_of.values)
         for name in (drift_of.fit or {}).get("fixed", {}):
             if name in drift_of.values and name not in ("r", "k_T"):
                 fixed[name] = float(drift_of.values[name])

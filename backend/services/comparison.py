@@ -21,7 +21,7 @@ from backend.ingest.axes import MEASURED  # trace signal kind -> model signal
 from backend.ingest.trace import SignalKind, TraceSignal
 from backend.jobs.runner import JobContext
 from backend.models import Axis, Upload
-from backend.services import life, models, signals
+from backend.services import life, references, signals
 from backend.services.downsample import minmax
 from backend.storage import results
 from backend.storage.results import ResultKind
@@ -117,14 +117,14 @@ class Run:
     payload: dict[str, Any]
     data: TraceInput
     result: SimulationResult
-    reference: models.Reference
+    reference: references.Reference
     comparison: residuals.Comparison
     extra: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = field(default_factory=dict)
 
 
 def run(
     data: TraceInput,
-    reference: models.Reference,
+    reference: references.Reference,
     axis_name: str,
     result: SimulationResult | None = None,
 ) -> Run:
@@ -155,8 +155,8 @@ def first_position(data: TraceInput) -> np.ndarray:
 
 
 def coupled(
-    this: tuple[Axis, TraceInput, models.Reference],
-    other: tuple[Axis, TraceInput, models.Reference],
+    this: tuple[Axis, TraceInput, references.Reference],
+    other: tuple[Axis, TraceInput, references.Reference],
 ) -> tuple[Run, Run] | None:
     """Both sides of a gantry replayed through the coupled gantry model: the master's set
     position drives both and the beam couples the carriages. Full models: the master's
@@ -166,7 +166,7 @@ def coupled(
     the other reduced, or a full-model trace is longer than one replay window."""
     (ax, data, ref), (ax_o, _, ref_o) = this, other
     master, slave = (this, other) if ax_o.master_axis == ax.name else (other, this)
-    gantry = models.gantry_params(master[0])
+    gantry = references.gantry_params(master[0])
     x0 = [float(np.interp(data.t[0], d.t, first_position(d))) for _, d, _ in (master, slave)]
     x_ref = np.interp(data.t, master[1].t, master[1].x_ref)
     names = (master[0].name, slave[0].name)
@@ -291,7 +291,7 @@ def run_compare_job(ctx: JobContext) -> None:
     trace is stored and plotted; it is not a failed upload). A trace that also holds the
     other side of a gantry pair gets the skew between the sides as a residual.
     """
-    partner: tuple[Axis, TraceInput, models.Reference] | None = None
+    partner: tuple[Axis, TraceInput, references.Reference] | None = None
     with ctx.db.read() as session:
         upload = session.get_one(Upload, ctx.upload_id)
         axis, trace = trace_of(session, upload)
@@ -299,8 +299,8 @@ def run_compare_job(ctx: JobContext) -> None:
         warnings, span = travel_check(axis, data)
         machine_name, axis_id = upload.machine.name, axis.id
         try:
-            reference: models.Reference | None = models.model_for(session, axis)
-        except models.NoReferenceError:
+            reference: references.Reference | None = references.model_for(session, axis)
+        except references.NoReferenceError:
             reference = None
         other = gantry_partner(axis)
         if (
@@ -312,7 +312,7 @@ def run_compare_job(ctx: JobContext) -> None:
                 partner = (
                     other,
                     trace_input(trace, other.name, other.kind),
-                    models.model_for(session, other),
+                    references.model_for(session, other),
                 )
             except ValueError as exc:  # no setpoint of the partner, or no reference of it
                 warnings.append(f"no skew with {other.name}: {exc}")
@@ -347,7 +347,7 @@ def no_reference_payload(
     return {
         "status": "no_reference",
         "axis": axis,
-        "message": f"axis {axis}: {models.NO_REFERENCE}",
+        "message": f"axis {axis}: {references.NO_REFERENCE}",
         "action": {
             "label": "identify the reference model from this trace",
             "method": "POST",

@@ -22,6 +22,7 @@ from typing import Any
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from backend import units
 from backend.db import Database
 from backend.models import Result, Upload
 from backend.services import baselines
@@ -30,7 +31,6 @@ from backend.storage.results import ResultKind
 from sim_core import health as science
 from sim_core.uncertainty import SAME_MOUNTING_TERMS, Estimate
 
-MM_MIN = 60e3  # m/s -> mm/min
 # Excess kurtosis above which a record is an electromagnetic spike, not AE from the nut:
 # chosen because Table 7-3's ballscrew records reach 16 (sec. 6.4.1.5: spikes are extreme).
 SPIKE_KURTOSIS = 50.0
@@ -83,7 +83,7 @@ def budget_inputs(upload: Upload, baseline: Any) -> dict[str, Any] | None:
     if baseline is None:
         return None
     f, f_0 = upload.feed_m_s, baseline.feed_m_s
-    feeds = (f * MM_MIN, f_0 * MM_MIN) if f and f_0 else (None, None)  # both or neither
+    feeds = (units.mm_min(f), units.mm_min(f_0)) if f and f_0 else (None, None)  # both or neither
     return {
         "baseline": {"id": baseline.id, "value": baseline.value, "u": baseline.u, "n": baseline.n},
         "feed_mm_min": feeds[0],
@@ -103,14 +103,15 @@ def _budget(
         Estimate(base["value"], base["u"]),
         repeatability=rep,
         baseline_n=base["n"],
-        feed_mm_min=inputs["feed_mm_min"],
-        baseline_feed_mm_min=inputs["baseline_feed_mm_min"],
+        # stored in mm/min (the payload shows them): sim_core takes m/s
+        feed_m_s=units.m_s(inputs["feed_mm_min"]),
+        baseline_feed_m_s=units.m_s(inputs["baseline_feed_mm_min"]),
         terms=inputs["terms"],
     )
 
 
 def assess(upload: Upload, records: list[dict[str, Any]], baseline: Any) -> dict[str, Any]:
-    feed = upload.feed_m_s * MM_MIN if upload.feed_m_s else None
+    feed = units.mm_min(upload.feed_m_s) if upload.feed_m_s else None
     inputs = budget_inputs(upload, baseline)
     out: dict[str, Any] = {
         "baseline_id": baseline.id if baseline else None,
@@ -211,7 +212,7 @@ def normal_work_summary(points: list[dict[str, Any]]) -> dict[str, Any]:
     """The "normal work" rule over an axis's records (spikes left out): the newest record's
     state and reasons, and how many records are normal, flagged or unknown."""
     usable = [p for p in points if not p["spike"]]
-    states = [science.normal_work(p.get("feed_mm_min"), p.get("a")) for p in usable]
+    states = [science.normal_work(units.m_s(p.get("feed_mm_min")), p.get("a")) for p in usable]
     counts = {s.value: sum(1 for w in states if w.state is s) for s in science.WorkState}
     last = usable[-1] if usable else None
     return {
@@ -223,7 +224,7 @@ def normal_work_summary(points: list[dict[str, Any]]) -> dict[str, Any]:
         "load_factor": last.get("a") if last else None,
         "counts": counts,
         "limits": {
-            "feed_mm_min": science.NORMAL_WORK_FEED_MM_MIN,
+            "feed_mm_min": units.mm_min(science.NORMAL_WORK_FEED_M_S),
             "load_factor": science.NORMAL_WORK_LOAD_FACTOR,
         },
         "source": NORMAL_WORK_SOURCE,

@@ -26,6 +26,7 @@ from backend.ingest.sinumerik import parse_sinumerik
 from backend.ingest.trace import Trace
 from backend.services.ae_store import store_capture
 from backend.services.signals import store_signals
+from backend.states import JobKind
 
 _AXIS_INDEX = re.compile(rb"\[u1,\s*(\d+)\s*\]")
 
@@ -101,7 +102,7 @@ def ingest(
     ingested = _ae(capture)
     threshold = _number(fields, "threshold_v")
     if threshold is not None:
-        ingested.job_args["ae_features"] = {"threshold_v": threshold}
+        ingested.job_args[JobKind.AE_FEATURES] = {"threshold_v": threshold}
     return ingested
 
 
@@ -147,7 +148,7 @@ def _trace(kind: str, mapped: MappedTrace) -> Ingested:
         kind,
         summary,
         lambda session, upload_id, _samples, _content: store_signals(session, upload_id, trace),
-        jobs=("compare",),
+        jobs=(JobKind.COMPARE,),
         axes=mapped.axes,
     )
 
@@ -167,7 +168,7 @@ def _ae(capture: SpooledCapture) -> Ingested:
         lambda session, upload_id, samples_key, content_key: store_capture(
             session, upload_id, capture, samples_key, content_key
         ),
-        jobs=("ae_features",) if capture.records else (),
+        jobs=(JobKind.AE_FEATURES,) if capture.records else (),
         samples_file=capture.samples_path if capture.copied else None,
     )
 

@@ -8,6 +8,7 @@ from backend.services import alarms, baselines, health
 from backend.services.ae_features import run_features_job
 from backend.services.calibration import run_calibrate_job
 from backend.services.comparison import run_compare_job
+from backend.states import JobKind
 
 
 def _axis_id(ctx: JobContext) -> int | None:
@@ -53,8 +54,8 @@ def baseline(ctx: JobContext) -> None:
 
 
 HANDLERS: dict[str, Handler] = {
-    "baseline": baseline,
-    "ae_features": ae_features,
-    "compare": compare,
-    "calibrate": calibrate,
+    JobKind.BASELINE: baseline,
+    JobKind.AE_FEATURES: ae_features,
+    JobKind.COMPARE: compare,
+    JobKind.CALIBRATE: calibrate,
 }

@@ -21,12 +21,13 @@ from typing import Any
 from sqlalchemy import delete, select
 from sqlalchemy.orm import Session
 
+from backend import units
 from backend.db import Database
 from backend.ingest.sniff import HEAD_BYTES
+from backend.jobs import runner
 from backend.models import AERecordRow, AuditEntry, Job, Result, Signal, Upload
 from backend.services.ingest import PARSE_OPTIONS, Ingested, ingest, samples_path
 from backend.services.uploads import (
-    MM_PER_MIN,
     UploadError,
     UploadMeta,
     iter_content,
@@ -34,12 +35,13 @@ from backend.services.uploads import (
     place,
     resolve_axis,
 )
+from backend.states import JobKind, JobStatus
 from backend.storage.spool import SPOOL_SUFFIX
 
 EDITABLE = ("axis", "direction", "feed_mm_min", "recorded_at", "label", *PARSE_OPTIONS)
 """The fields of an edit: the upload form's, except the machine and the file."""
 
-_PROCESSING_JOBS = ("compare", "ae_features")
+_PROCESSING_JOBS = (JobKind.COMPARE, JobKind.AE_FEATURES)
 _TRACE_KINDS = {"sinumerik_trace": "sinumerik_trace", "csv_trace": "csv"}
 
 
@@ -159,7 +161,7 @@ def _current(session: Session, upload_id: int) -> _Current:
     if upload.direction:
         fields["direction"] = upload.direction
     if upload.feed_m_s is not None:
-        fields["feed_mm_min"] = _as_field(upload.feed_m_s / MM_PER_MIN)
+        fields["feed_mm_min"] = _as_field(upload.feed_m_s * units.MM_MIN_PER_M_S)
     if upload.recorded_at is not None:
         fields["recorded_at"] = upload.recorded_at.isoformat()
     if upload.label:
@@ -225,7 +227,7 @@ def _parts(session: Session, upload_id: int) -> list[int]:
 
 def _refuse_while_processing(session: Session, ids: list[int]) -> None:
     busy = session.scalar(
-        select(Job.upload_id).where(Job.upload_id.in_(ids), Job.status == "processing")
+        select(Job.upload_id).where(Job.upload_id.in_(ids), Job.status == JobStatus.PROCESSING)
     )
     if busy is not None:
         raise UploadError(
@@ -250,15 +252,7 @@ def _clear_parsed(session: Session, upload: Upload) -> list[str]:
 
 def _requeue(session: Session, upload: Upload) -> None:
     """Run the upload's processing again with the corrected metadata."""
-    jobs = list(
-        session.scalars(
-            select(Job).where(Job.upload_id == upload.id, Job.kind.in_(_PROCESSING_JOBS))
-        )
-    )
-    for job in jobs:
-        job.status, job.error, job.progress, job.message = "queued", None, 0.0, "metadata edited"
-    if jobs:
-        upload.status, upload.error = "queued", None
+    runner.requeue(session, upload.id, "metadata edited", kinds=_PROCESSING_JOBS)
 
 
 def _unlink_unnamed(db: Database, keys: list[str]) -> None:

@@ -24,14 +24,15 @@ from typing import Any
 from sqlalchemy import func, insert, select
 from sqlalchemy.orm import Session
 
+from backend import units
 from backend.db import Database
 from backend.ingest.sniff import HEAD_BYTES, KINDS, refusal_reason, sniff_kind
 from backend.models import AERecordRow, Axis, IdempotencyKey, Job, Machine, Upload, UploadChunk
 from backend.services.ingest import PARSE_OPTIONS, AxisInfo, Ingested, ingest, samples_path
+from backend.states import UploadStatus
 from backend.storage.blobs import BlobStore, blob_store
 from backend.storage.spool import SPOOL_SUFFIX, SpooledFile
 
-MM_PER_MIN = 1e-3 / 60.0  # 1 mm/min in m/s
 MAX_FEED_MM_MIN = 200_000.0  # chosen because 4x the GEISS rapid traverse (50000 mm/min)
 
 
@@ -106,7 +107,7 @@ def parse_meta(fields: Mapping[str, str]) -> UploadMeta:
                 f"form field 'feed_mm_min' must be in (0, {MAX_FEED_MM_MIN:g}] mm/min",
                 "feed_mm_min",
             )
-        feed_m_s = feed_mm_min * MM_PER_MIN
+        feed_m_s = units.m_s(feed_mm_min)
     recorded_at = None
     if raw := fields.get("recorded_at", "").strip():
         try:
@@ -208,7 +209,7 @@ def place(
     upload.axis_id = axis.id if axis else None
     upload.kind = ingested.kind
     upload.summary = ingested.summary
-    upload.status = "queued" if ingested.jobs else "stored"
+    upload.status = UploadStatus.QUEUED if ingested.jobs else UploadStatus.STORED
     upload.error = None
     session.flush()
     ingested.persist(session, upload.id, samples_key, upload.content_key)
@@ -324,7 +325,7 @@ def _check_same_content(earlier: Upload, meta: UploadMeta) -> dict[str, list[Any
             {"upload_id": earlier.id},
         )
     differs = differences(earlier, meta)
-    if differs and earlier.status != "failed":
+    if differs and earlier.status != UploadStatus.FAILED:
         what = ", ".join(f"{k} {old!r} -> {new!r}" for k, (old, new) in differs.items())
         raise UploadError(
             409,
@@ -349,7 +350,7 @@ def _same_content(
 
 
 def _mm_min(feed_m_s: float | None) -> float | None:
-    return None if feed_m_s is None else round(feed_m_s / MM_PER_MIN, 6)
+    return None if feed_m_s is None else round(feed_m_s * units.MM_MIN_PER_M_S, 6)
 
 
 def _iso(when: datetime | None) -> str | None:

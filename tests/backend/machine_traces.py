@@ -13,6 +13,7 @@ import io
 import math
 from collections.abc import Sequence
 
+import httpx
 import numpy as np
 
 from backend.ingest.sinumerik_writer import sinumerik_signal, write_sinumerik
@@ -100,3 +101,24 @@ def trace_xml(
     out = io.BytesIO()
     write_sinumerik(out, signals, decimals=7)
     return out.getvalue()
+
+
+def template_axes(
+    linear: Sequence[str], rotary: Sequence[str] = (), drive: str = "ballscrew"
+) -> list[dict[str, str]]:
+    """Axes of a machine body for ``POST /api/v1/machines``: ``linear`` on the ``drive``
+    template, ``rotary`` on ``rotary-direct``."""
+    return [{"name": n, "kind": "linear", "drive": drive} for n in linear] + [
+        {"name": n, "kind": "rotary", "drive": "rotary-direct"} for n in rotary
+    ]
+
+
+def create_machine(
+    client: httpx.Client, name: str, axes: list[dict[str, str]], description: str = ""
+) -> None:
+    """Create a test machine through the API (a 201, or the test fails with the reply)."""
+    body = {"name": name, "axes": axes, "control": "SINUMERIK 840D sl"}
+    if description:
+        body["description"] = description
+    response = client.post("/api/v1/machines", json=body)
+    assert response.status_code == 201, response.text

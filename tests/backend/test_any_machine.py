@@ -21,7 +21,7 @@ import pytest
 
 from sim_core import templates
 from sim_core.control import kv_from_siemens
-from tests.backend.machine_traces import trace_xml
+from tests.backend.machine_traces import create_machine, template_axes, trace_xml
 from tests.backend.test_ae_api import wait_done
 from tests.backend.test_calibration_api import wait_job
 from tests.conftest import Server
@@ -78,20 +78,8 @@ def identify(client: httpx.Client, axis: str, upload_id: int, reference: bool) -
 @pytest.fixture(scope="module")
 def machine(server: Server) -> Iterator[httpx.Client]:
     with server.client() as client:
-        response = client.post(
-            "/api/v1/machines",
-            json={
-                "name": MACHINE,
-                "description": "3-axis mill, not a GEISS (test machine)",
-                "control": "SINUMERIK 840D sl",
-                "axes": [
-                    {"name": "AX1", "kind": "linear", "drive": "ballscrew"},
-                    {"name": "X1", "kind": "linear", "drive": "belt-ballscrew"},
-                    {"name": "C", "kind": "rotary", "drive": "rotary-direct"},
-                ],
-            },
-        )
-        assert response.status_code == 201, response.text
+        axes = [*template_axes(("AX1",)), *template_axes(("X1",), ("C",), "belt-ballscrew")]
+        create_machine(client, MACHINE, axes, "3-axis mill, not a GEISS (test machine)")
         yield client
 
 

@@ -8,7 +8,7 @@ import time
 import httpx
 import pytest
 
-from backend.services.alarms import DEFAULT_RULES
+from backend.services.alarm_rules import DEFAULT_RULES
 
 
 def _reference_noise(client: httpx.Client, signal: str) -> tuple[int, float]:

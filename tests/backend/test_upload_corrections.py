@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from backend.ingest.sinumerik_writer import sinumerik_signal, write_sinumerik
+from tests.backend.machine_traces import create_machine, template_axes
 from tests.backend.test_ae_api import wait_done
 from tests.conftest import Server
 
@@ -28,21 +29,8 @@ T_SERVO = 0.002
 @pytest.fixture(scope="module")
 def machine(server: Server) -> Iterator[httpx.Client]:
     with server.client() as client:
-        response = client.post(
-            "/api/v1/machines",
-            json={
-                "name": MACHINE,
-                "description": "3-axis mill and a rotary table (test machine)",
-                "control": "SINUMERIK 840D sl",
-                "axes": [
-                    {"name": "X", "kind": "linear", "drive": "ballscrew"},
-                    {"name": "Y", "kind": "linear", "drive": "ballscrew"},
-                    {"name": "Z", "kind": "linear", "drive": "ballscrew"},
-                    {"name": "C", "kind": "rotary", "drive": "rotary-direct"},
-                ],
-            },
-        )
-        assert response.status_code == 201, response.text
+        axes = template_axes(("X", "Y", "Z"), ("C",))
+        create_machine(client, MACHINE, axes, "3-axis mill and a rotary table (test machine)")
         yield client
 
 

@@ -15,6 +15,7 @@ import pytest
 from playwright.sync_api import expect
 
 from backend.ingest.sinumerik_writer import sinumerik_signal, write_sinumerik
+from tests.backend.machine_traces import create_machine, template_axes
 from tests.browser.conftest import api_json, drop_file, wait_for_jobs
 from tests.conftest import DATA, PASSWORD, Server
 
@@ -24,13 +25,9 @@ MILL = DATA / "csv-mill" / "mill_xyz_100ms.csv"
 
 
 # Machines of these tests only: the demo GEISS's newest traces stay the other tests'.
-def _axes(*names: str) -> list[dict[str, str]]:
-    return [{"name": n, "kind": "linear", "drive": "ballscrew"} for n in names]
-
-
 MACHINES = [
-    {"name": "UPLOAD-MILL", "axes": _axes("X", "Y", "Z")},
-    {"name": "BROWSER-FIX", "axes": _axes("AX1", "AX2")},
+    {"name": "UPLOAD-MILL", "axes": template_axes(("X", "Y", "Z"))},
+    {"name": "BROWSER-FIX", "axes": template_axes(("AX1", "AX2"))},
     {"name": "BROWSER-FAIL", "axes": [{"name": "Y1", "kind": "linear", "preset": "GEISS:Y1"}]},
 ]
 
@@ -38,9 +35,8 @@ MACHINES = [
 @pytest.fixture(scope="module", autouse=True)
 def machines(server: Server) -> Iterator[None]:
     with server.client() as c:
-        for body in MACHINES:
-            r = c.post("/api/v1/machines", json=body)
-            assert r.status_code == 201, r.text  # its own: another test's would have other axes
+        for body in MACHINES:  # its own: another test's would have other axes
+            create_machine(c, body["name"], body["axes"])
     yield
 
 

@@ -21,15 +21,17 @@ from sim_core.health import (
     CLASSES,
     FEED_EXPONENT_TABLE_7_3,
     FeedLaw,
-    PLBCheck,
-    SensorHealthConfig,
     assess_load_factor,
-    bayes_update,
     classify,
     f_w_from_load_factor,
     fit_feed_law,
     load_factor,
     load_factor_estimate,
+)
+from sim_core.sensor_health import (
+    PLBCheck,
+    SensorHealthConfig,
+    bayes_update,
     plb_log_likelihood_ratio,
     sensor_health,
 )
@@ -69,28 +71,28 @@ def test_feed_law_fitted_to_table_7_3_and_normalisation() -> None:
     f = np.tile(FEEDS, 4)
     rms = np.concatenate([TABLE_7_3[k] for k in TABLE_7_3])
     groups = np.repeat(list(TABLE_7_3), 5)
-    law = fit_feed_law(f, rms, groups)
+    law = fit_feed_law(f / 60e3, rms, groups)
     assert law.k == pytest.approx(FEED_EXPONENT_TABLE_7_3, abs=1e-4)
     assert law.n == 20 and 0.0 < law.u_k < 0.2
-    assert fit_feed_law(f, rms).k == pytest.approx(law.k, abs=1e-9)  # equal intercepts here
+    assert fit_feed_law(f / 60e3, rms).k == pytest.approx(law.k, abs=1e-9)  # equal intercepts here
     # taking the feed out leaves every Table 7-3 value within 2x of the baseline: a healthy
     # machine at its operating point, although the raw ratio says high wear
     for rms_s in TABLE_7_3.values():
         for feed, r in zip(FEEDS, rms_s, strict=True):
-            a = load_factor(r, 0.004, feed_mm_min=feed, baseline_feed_mm_min=10000.0)
+            a = load_factor(r, 0.004, feed_m_s=feed / 60e3, baseline_feed_m_s=10000.0 / 60e3)
             assert 0.6 < a <= 2.0
     assert load_factor(
-        0.022, 0.004, feed_mm_min=30000.0, baseline_feed_mm_min=10000.0, feed_exponent=0.0
+        0.022, 0.004, feed_m_s=0.5, baseline_feed_m_s=10000.0 / 60e3, feed_exponent=0.0
     ) == pytest.approx(5.5)
     with pytest.raises(ValueError):
-        load_factor(0.02, 0.004, feed_mm_min=20000.0)
+        load_factor(0.02, 0.004, feed_m_s=20000.0 / 60e3)
 
 
 def test_feed_law_recovers_a_known_exponent() -> None:
     rng = np.random.default_rng(3)
     f = np.repeat([5000.0, 10000.0, 20000.0, 30000.0], 6)
     rms = 0.004 * (f / 10000.0) ** 1.4 * np.exp(rng.normal(0.0, 0.05, f.size))
-    law = fit_feed_law(f, rms)
+    law = fit_feed_law(f / 60e3, rms)
     assert abs(law.k - 1.4) < 3 * law.u_k
     assert law.u_k < 0.05
 
@@ -144,9 +146,9 @@ def test_load_factor_uncertainty_by_hand() -> None:
     assert a.u_rel == pytest.approx(math.sqrt(0.03**2 + 0.04**2 + 0.081**2 + 0.016**2), rel=1e-12)
     b = load_factor_estimate(rms, base, terms=("temperature", "remounting"))
     assert b.u_rel == pytest.approx(math.sqrt(0.03**2 + 0.04**2 + 0.081**2 + 0.31**2), rel=1e-12)
-    law = FeedLaw(k=1.2, u_k=0.1, rms_ref=0.004, feed_ref_mm_min=10000.0, n=20)
+    law = FeedLaw(k=1.2, u_k=0.1, rms_ref=0.004, feed_ref_m_s=10000.0 / 60e3, n=20)
     c = load_factor_estimate(
-        rms, base, feed_mm_min=30000.0, baseline_feed_mm_min=10000.0, feed_law=law, terms=()
+        rms, base, feed_m_s=0.5, baseline_feed_m_s=10000.0 / 60e3, feed_law=law, terms=()
     )
     assert c.value == pytest.approx(5.5 / 3.0**1.2, rel=1e-12)
     assert c.u_rel == pytest.approx(math.sqrt(0.03**2 + 0.04**2 + (math.log(3) * 0.1) ** 2))

@@ -11,7 +11,7 @@ from scipy import stats
 from sim_core import health
 from sim_core.health import (
     FEED_LAW_TABLE_7_3,
-    NORMAL_WORK_FEED_MM_MIN,
+    NORMAL_WORK_FEED_M_S,
     Repeatability,
     WorkState,
     assess_load_factor,
@@ -30,14 +30,14 @@ from tests.sim_core.test_health import FEEDS, TABLE_7_3
 def test_table_7_3_feed_law_is_the_fit_of_the_table() -> None:
     f = np.tile(FEEDS, 4)
     rms = np.concatenate([TABLE_7_3[k] for k in TABLE_7_3])
-    law = fit_feed_law(f, rms, np.repeat(list(TABLE_7_3), 5))
+    law = fit_feed_law(f / 60e3, rms, np.repeat(list(TABLE_7_3), 5))
     assert law.k == pytest.approx(FEED_LAW_TABLE_7_3.k, abs=1e-4)
     assert law.u_k == pytest.approx(FEED_LAW_TABLE_7_3.u_k, abs=1e-4)  # 0.058
     assert law.dof == FEED_LAW_TABLE_7_3.dof == 15  # 20 values - 4 intercepts - k
     assert law.rms_ref == pytest.approx(FEED_LAW_TABLE_7_3.rms_ref, rel=1e-3)
     # the default of load_factor_estimate now carries u_k: 3x the feed adds ln(3) 0.058
     rms_e, base = Estimate(0.022, 0.0), Estimate(0.004, 0.0)
-    a = load_factor_estimate(rms_e, base, feed_mm_min=30000.0, baseline_feed_mm_min=10000.0)
+    a = load_factor_estimate(rms_e, base, feed_m_s=0.5, baseline_feed_m_s=10000.0 / 60e3)
     u_b = math.hypot(0.081, 0.016)
     assert a.u_rel == pytest.approx(math.hypot(u_b, math.log(3.0) * 0.0581), rel=1e-12)
 
@@ -46,8 +46,8 @@ def test_budget_rows_by_hand() -> None:
     rep = Repeatability(0.10, 3.0, 4, "capture")
     base = Estimate(0.004, 0.004 * 0.04)
     b = load_factor_budget(
-        0.022, base, repeatability=rep, baseline_n=5, feed_mm_min=30000.0,
-        baseline_feed_mm_min=10000.0,
+        0.022, base, repeatability=rep, baseline_n=5, feed_m_s=0.5,
+        baseline_feed_m_s=10000.0 / 60e3,
     )  # fmt: skip
     a = 5.5 / 3.0**FEED_LAW_TABLE_7_3.k
     rows = {r.symbol: r for r in b.rows}
@@ -109,7 +109,7 @@ def test_few_degrees_of_freedom_make_no_class_more_certain() -> None:
     ],
 )
 def test_normal_work_rule(feed: float | None, a: float | None, state: WorkState) -> None:
-    got = normal_work(feed, a)
+    got = normal_work(None if feed is None else feed / 60e3, a)  # feed in mm/min
     assert got.state is state
     assert (state is WorkState.NORMAL) == (got.reasons == ())
 
@@ -119,9 +119,9 @@ def test_table_7_3_is_normal_work_up_to_30000_mm_min() -> None:
     40000 and 50000 mm/min runs the thesis calls "too excessive" (sec. 7.3)."""
     for rms in TABLE_7_3.values():
         for feed, r in zip(FEEDS, rms, strict=True):
-            a = load_factor(r, 0.004, feed_mm_min=feed, baseline_feed_mm_min=10000.0)
-            want = WorkState.NORMAL if feed <= NORMAL_WORK_FEED_MM_MIN else WorkState.FLAGGED
-            assert normal_work(feed, a).state is want
+            a = load_factor(r, 0.004, feed_m_s=feed / 60e3, baseline_feed_m_s=10000.0 / 60e3)
+            want = WorkState.NORMAL if feed / 60e3 <= NORMAL_WORK_FEED_M_S else WorkState.FLAGGED
+            assert normal_work(feed / 60e3, a).state is want
 
 
 def test_sensor_health_moved_and_still_importable_from_health() -> None:

@@ -68,8 +68,8 @@ def _coverage(c: dict[str, np.ndarray], *, complete: bool) -> float:
             base,
             repeatability=rep,
             baseline_n=N_BASE,
-            feed_mm_min=float(c["feed"][i]),
-            baseline_feed_mm_min=10000.0,
+            feed_m_s=float(c["feed"][i]) / 60e3,
+            baseline_feed_m_s=10000.0 / 60e3,
             feed_law=FEED_LAW_TABLE_7_3 if complete else no_k,
         )
         lo, hi = b.interval

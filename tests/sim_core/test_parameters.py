@@ -106,7 +106,7 @@ def test_every_scenario_runs_and_settles_near_its_setpoint(axis: str, profile: s
 
 
 def test_columns_carry_units() -> None:
-    r = run_scenario("X", "trapezoid", target=0.2, feed_mm_min=20000)
+    r = run_scenario("X", "trapezoid", target=0.2, speed=20000 / 60e3)
     cols = r.columns()
     for key in (
         "t_s",

@@ -12,8 +12,8 @@ from sqlalchemy.orm import defer
 
 from backend import units
 from backend.api.deps import ReadSessionDep, RowId
-from backend.models import AERecordRow, Upload
-from backend.services import ae_features, ae_waveform
+from backend.models import AERecordRow
+from backend.services import ae_features, ae_waveform, rows
 from backend.storage import results
 from backend.storage.results import ResultKind
 from sim_core import ae
@@ -24,16 +24,9 @@ RecordQ = Annotated[int, Query(ge=0, le=2**31, description="record index")]
 PointsQ = Annotated[int, Query(ge=2, le=200_000)]
 
 
-def _upload(session: Any, upload_id: RowId) -> Upload:
-    upload = session.get(Upload, upload_id)
-    if upload is None:
-        raise HTTPException(404, f"upload {upload_id} not found")
-    return upload
-
-
 def _record(session: Any, upload_id: RowId, record: int, *, samples: bool = True) -> Any:
     """The record row; with ``samples=False`` its samples are read only when touched."""
-    _upload(session, upload_id)
+    rows.upload(session, upload_id)
     if not samples:
         row = session.scalar(
             select(AERecordRow)
@@ -51,7 +44,7 @@ def _record(session: Any, upload_id: RowId, record: int, *, samples: bool = True
 @router.get("/{upload_id}/features")
 def features(upload_id: RowId, session: ReadSessionDep) -> dict[str, Any]:
     """Per-record features: statistics (V, V^2 s, eu), 50 kHz band energies, hits."""
-    upload = _upload(session, upload_id)
+    upload = rows.upload(session, upload_id)
     payload = ae_features.features_payload(session, upload_id)
     if payload is None:
         why = f": {upload.error}" if upload.error else ""
@@ -73,7 +66,7 @@ def waveform(
     """Raw, band-passed and envelope (V) of one record, min/max-downsampled; t in s from
     the trigger (negative in the pre-trigger); ``t_min``/``t_max`` zoom in (re-fetch). The
     whole record is filtered once and kept (``ae_waveform.CACHE``): a zoom only slices."""
-    upload = _upload(session, upload_id)
+    upload = rows.upload(session, upload_id)
     row = _record(session, upload_id, record, samples=False)
     rec = ae_waveform.cached_record(upload, row)
     return ae_waveform.waveform_payload(
@@ -88,7 +81,7 @@ def spectrum(
     """Amplitude spectrum (V) and band energies (V^2 s) of one record (computed once and
     kept for the records viewed last)."""
     row = _record(session, upload_id, record, samples=False)
-    return ae_waveform.cached_spectrum(_upload(session, upload_id), row, max_points)
+    return ae_waveform.cached_spectrum(rows.upload(session, upload_id), row, max_points)
 
 
 @router.get("/{upload_id}/ae-position")
@@ -108,7 +101,7 @@ def ae_position(
     """The record's envelope against the nut position, m (needs the upload's direction and
     feed): ``x0_m + direction * feed * t`` with ``x0_m`` given (absolute, on the stroke),
     else the travel from the record start (``x0_m`` null in the answer)."""
-    upload = _upload(session, upload_id)
+    upload = rows.upload(session, upload_id)
     result = results.get(session, upload_id, ResultKind.AE_FEATURES)
     if result is None or result.data is None:
         raise HTTPException(404, f"upload {upload_id} has no AE features yet")
@@ -143,7 +136,7 @@ def ae_position(
         return {
             "record": record,
             "direction": upload.direction,
-            "feed_mm_min": upload.feed_m_s * 60e3 if upload.feed_m_s else None,
+            "feed_mm_min": units.mm_min(upload.feed_m_s) if upload.feed_m_s else None,
             "x0_m": x0_m,
             "travel_m": [axis.travel_min, axis.travel_max] if axis else None,
             "x_m": x_m.tolist(),

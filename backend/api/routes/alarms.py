@@ -11,6 +11,7 @@ from backend.api.auth import RequireEngineer
 from backend.api.deps import DatabaseDep, ReadSessionDep, RowId
 from backend.api.routes.axis_health import alarm_view
 from backend.models import Alarm, Axis, Machine, utcnow
+from backend.states import AlarmStatus
 from sim_core.failure_modes import FAILURE_MODES
 
 router = APIRouter(tags=["alarms"])
@@ -23,13 +24,13 @@ def _view(alarm: Alarm, axis: Axis, machine: Machine) -> dict[str, Any]:
 @router.get("/alarms")
 def list_alarms(
     session: ReadSessionDep,
-    status: Literal["active", "acknowledged", "cleared", "open"] | None = "open",
+    status: AlarmStatus | Literal["open"] | None = "open",
     limit: Annotated[int, Query(ge=1, le=1000)] = 200,
 ) -> list[dict[str, Any]]:
     """Newest first; ``open`` (default) is active or acknowledged."""
     query = select(Alarm, Axis, Machine).join(Axis, Alarm.axis_id == Axis.id).join(Machine)
     if status == "open":
-        query = query.where(Alarm.status != "cleared")
+        query = query.where(Alarm.status != AlarmStatus.CLEARED)
     elif status is not None:
         query = query.where(Alarm.status == status)
     rows = session.execute(query.order_by(Alarm.raised_at.desc()).limit(limit)).all()
@@ -49,14 +50,14 @@ def get_alarm(alarm_id: RowId, session: ReadSessionDep) -> dict[str, Any]:
     return _view(*row)
 
 
-def _change(db: Any, alarm_id: RowId, status: str, by: str | None) -> dict[str, Any]:
+def _change(db: Any, alarm_id: RowId, status: AlarmStatus, by: str | None) -> dict[str, Any]:
     with db.write() as session:
         alarm = session.get(Alarm, alarm_id)
         if alarm is None:
             raise HTTPException(404, f"alarm {alarm_id} not found")
-        if alarm.status == "cleared":
+        if alarm.status == AlarmStatus.CLEARED:
             raise HTTPException(409, f"alarm {alarm_id} is cleared already")
-        if status == "acknowledged":
+        if status == AlarmStatus.ACKNOWLEDGED:
             alarm.status, alarm.acknowledged_at, alarm.acknowledged_by = status, utcnow(), by
         else:
             alarm.status, alarm.cleared_at = status, utcnow()
@@ -67,12 +68,12 @@ def _change(db: Any, alarm_id: RowId, status: str, by: str | None) -> dict[str, 
 
 @router.post("/alarms/{alarm_id}/ack", dependencies=[RequireEngineer])
 def acknowledge(alarm_id: RowId, db: DatabaseDep) -> dict[str, Any]:
-    return _change(db, alarm_id, "acknowledged", None)
+    return _change(db, alarm_id, AlarmStatus.ACKNOWLEDGED, None)
 
 
 @router.post("/alarms/{alarm_id}/clear", dependencies=[RequireEngineer])
 def clear(alarm_id: RowId, db: DatabaseDep) -> dict[str, Any]:
-    return _change(db, alarm_id, "cleared", None)
+    return _change(db, alarm_id, AlarmStatus.CLEARED, None)
 
 
 @router.get("/failure-modes")

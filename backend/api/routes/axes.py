@@ -11,9 +11,10 @@ from pydantic import BaseModel, Field
 from sqlalchemy import select
 
 from backend.api.auth import RequireEngineer
-from backend.api.deps import DatabaseDep, ReadSessionDep, RowIdField
-from backend.models import Axis, Job, Machine, ParameterSet, Upload
-from backend.services import models
+from backend.api.deps import AxisDep, DatabaseDep, ReadSessionDep, RowIdField
+from backend.models import Job, ParameterSet, Upload
+from backend.services import references, rows
+from backend.states import JobKind, JobStatus
 from sim_core import model_parameters, with_overrides
 from sim_core.calibration import MODEL_VERSION
 
@@ -43,6 +44,11 @@ class ParameterSetOut(BaseModel):
     upload_id: int | None
     model_version: str
     created_at: datetime
+    recorded_at: datetime | None = Field(
+        None,
+        description="when the trace it was calibrated from was recorded (that upload's "
+        "recorded_at): the time a drift belongs to; null for a set without a trace",
+    )
     values: dict[str, float]
     ci95: dict[str, list[float | None]] = Field(
         description="95 % confidence interval (lo, hi) of each fitted value"
@@ -50,7 +56,7 @@ class ParameterSetOut(BaseModel):
     fit: dict[str, Any]
 
     @classmethod
-    def of(cls, s: ParameterSet) -> ParameterSetOut:
+    def of(cls, s: ParameterSet, recorded_at: datetime | None = None) -> ParameterSetOut:
         return cls(
             id=s.id,
             name=s.name,
@@ -59,6 +65,7 @@ class ParameterSetOut(BaseModel):
             upload_id=s.upload_id,
             model_version=s.model_version,
             created_at=s.created_at,
+            recorded_at=recorded_at,
             values=s.values,
             ci95=s.ci,
             fit=s.fit,
@@ -79,29 +86,20 @@ class ParameterHistoryOut(BaseModel):
     sets: list[ParameterSetOut]
 
 
-def _axis(session: Any, machine: str, axis: str) -> Axis:
-    found = session.scalar(
-        select(Axis).join(Machine).where(Machine.name == machine, Axis.name == axis)
-    )
-    if found is None:
-        raise HTTPException(404, f"axis {axis!r} of machine {machine!r} not found")
-    return found
-
-
 @router.post("/{machine}/{axis}/calibrate", status_code=202, dependencies=[RequireEngineer])
 def calibrate(
     machine: str, axis: str, body: CalibrateIn, request: Request, db: DatabaseDep
 ) -> JSONResponse:
     """Queue a calibration of the axis's model to a trace upload; returns the job."""
     with db.write() as session:
-        row = _axis(session, machine, axis)
+        row = rows.axis_named(session, machine, axis)
         upload = session.get(Upload, body.upload_id)
         if upload is None:
             raise HTTPException(422, f"upload_id: upload {body.upload_id} not found")
         if upload.axis_id != row.id:
             raise HTTPException(422, f"upload_id: upload {body.upload_id} is not a trace of {axis}")
         try:
-            model = models.preset(row)
+            model = references.preset(row)
         except ValueError as exc:
             raise HTTPException(422, str(exc)) from exc
         if body.params:
@@ -117,25 +115,25 @@ def calibrate(
                     422, f"params: unknown parameter(s) {', '.join(unknown)} for axis {axis}"
                 )
         job = Job(
-            upload_id=upload.id, kind="calibrate", args=body.model_dump(exclude={"upload_id"})
+            upload_id=upload.id, kind=JobKind.CALIBRATE, args=body.model_dump(exclude={"upload_id"})
         )
         session.add(job)
         session.flush()
         job_id = job.id
     request.app.state.runner.wake()
-    return JSONResponse({"job_id": job_id, "status": "queued"}, status_code=202)
+    return JSONResponse({"job_id": job_id, "status": JobStatus.QUEUED}, status_code=202)
 
 
 @router.get("/{machine}/{axis}/parameters", response_model=ParameterHistoryOut)
-def parameter_history(machine: str, axis: str, session: ReadSessionDep) -> ParameterHistoryOut:
+def parameter_history(row: AxisDep, session: ReadSessionDep) -> ParameterHistoryOut:
     """The preset values and every parameter set of the axis, oldest first (drift)."""
-    row = _axis(session, machine, axis)
     try:
-        kind, table = models.parameter_table(session, row)
+        kind, table = references.parameter_table(session, row)
     except ValueError as exc:
         raise HTTPException(422, str(exc)) from exc
-    sets = session.scalars(
-        select(ParameterSet)
+    found = session.execute(
+        select(ParameterSet, Upload.recorded_at)
+        .outerjoin(Upload, Upload.id == ParameterSet.upload_id)
         .where(ParameterSet.axis_id == row.id)
         .order_by(ParameterSet.created_at, ParameterSet.id)
     )
@@ -144,11 +142,11 @@ def parameter_history(machine: str, axis: str, session: ReadSessionDep) -> Param
         for name, (value, unit, doc) in table.items()
     }
     return ParameterHistoryOut(
-        machine=machine,
-        axis=axis,
+        machine=row.machine.name,
+        axis=row.name,
         model=kind,  # type: ignore[arg-type]
         preset=preset,
-        sets=[ParameterSetOut.of(s) for s in sets],
+        sets=[ParameterSetOut.of(s, recorded_at) for s, recorded_at in found],
     )
 
 
@@ -164,17 +162,17 @@ def save_parameters(
 ) -> ParameterSetOut:
     """Save a named parameter set (e.g. from the parameter editor)."""
     with db.write() as session:
-        row = _axis(session, machine, axis)
-        ref = models.reference_set(session, row.id)
+        row = rows.axis_named(session, machine, axis)
+        ref = references.reference_set(session, row.id)
         values, version = dict(body.values), MODEL_VERSION
         try:  # names and values checked by building the model they describe
-            if ref is not None and models.is_reduced(ref):
-                start = models.from_set(row, ref)
-                edited = models.edited(start, body.values).reduced
+            if ref is not None and references.is_reduced(ref):
+                start = references.from_set(row, ref)
+                edited = references.edited(start, body.values).reduced
                 assert edited is not None
                 values, version = edited.values(), ref.model_version
             else:
-                with_overrides(models.preset(row), body.values)
+                with_overrides(references.preset(row), body.values)
         except ValueError as exc:
             raise HTTPException(422, f"values: {exc}") from exc
         s = ParameterSet(

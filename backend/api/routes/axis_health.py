@@ -10,24 +10,16 @@ from pydantic import BaseModel, Field
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from backend import units
 from backend.api.auth import RequireEngineer
-from backend.api.deps import DatabaseDep, ReadSessionDep, RowId, RowIdField
-from backend.models import Alarm, AlarmRules, Axis, Baseline, Machine, SensorCheck, Upload, utcnow
-from backend.services import alarms, baselines, health, life
+from backend.api.deps import AxisDep, DatabaseDep, ReadSessionDep, RowId, RowIdField
+from backend.models import Alarm, AlarmRules, Baseline, SensorCheck, Upload, utcnow
+from backend.services import alarm_rules, alarms, baselines, health, life, rows
+from backend.states import AlarmStatus
 from backend.storage.results import ResultKind
 from sim_core.health import FEED_EXPONENT_TABLE_7_3, THRESHOLDS
 
 router = APIRouter(prefix="/machines/{machine}/axes/{axis}", tags=["health"])
-MM_MIN = 60e3
-
-
-def _axis(session: Session, machine: str, axis: str) -> Axis:
-    found = session.scalar(
-        select(Axis).join(Machine).where(Machine.name == machine, Axis.name == axis)
-    )
-    if found is None:
-        raise HTTPException(404, f"axis {axis!r} of machine {machine!r} not found")
-    return found
 
 
 def alarm_view(a: Alarm) -> dict[str, Any]:
@@ -51,7 +43,7 @@ def baseline_view(b: Baseline) -> dict[str, Any]:
         "id": b.id,
         "feature": b.feature,
         "direction": b.direction,
-        "feed_mm_min": b.feed_m_s * MM_MIN if b.feed_m_s else None,
+        "feed_mm_min": units.mm_min(b.feed_m_s) if b.feed_m_s else None,
         "value": b.value,
         "u": b.u,
         "n": b.n,
@@ -62,22 +54,21 @@ def baseline_view(b: Baseline) -> dict[str, Any]:
 
 
 @router.get("/health")
-def axis_health(machine: str, axis: str, session: ReadSessionDep) -> dict[str, Any]:
+def axis_health(row: AxisDep, session: ReadSessionDep) -> dict[str, Any]:
     """Current class (of the newest assessed record), its load factor with uncertainty and
     exceedance probabilities, open alarms, sensor health, and the two lives: fatigue life
     (ISO 3408-5) and the wear forecast (RUL to 5x, from the request time)."""
-    row = _axis(session, machine, axis)
     points = health.axis_evaluations(session, row.id)
     judged = [p for p in points if "a" in p and not p["spike"]]
     last = judged[-1] if judged else None
     open_alarms = session.scalars(
         select(Alarm)
-        .where(Alarm.axis_id == row.id, Alarm.status != "cleared")
+        .where(Alarm.axis_id == row.id, Alarm.status != AlarmStatus.CLEARED)
         .order_by(Alarm.raised_at.desc())
     ).all()
     return {
-        "machine": machine,
-        "axis": axis,
+        "machine": row.machine.name,
+        "axis": row.name,
         "class": last["cls"] if last else "unknown",
         "confident_class": last["confident_cls"] if last else "unknown",
         "load_factor": {
@@ -108,14 +99,12 @@ def axis_health(machine: str, axis: str, session: ReadSessionDep) -> dict[str, A
 
 @router.get("/trends")
 def trends(
-    machine: str,
-    axis: str,
+    row: AxisDep,
     session: ReadSessionDep,
     feature: Literal["rms", "energy", "kurtosis", "a"] = "rms",
     direction: Literal["+", "-"] | None = None,
 ) -> dict[str, Any]:
     """A feature of every AE record over time, with the baseline and its x2/x3/x5 bands."""
-    row = _axis(session, machine, axis)
     points = [
         p
         for p in health.axis_evaluations(session, row.id)
@@ -174,21 +163,20 @@ class BaselineIn(BaseModel):
 
 
 @router.get("/baselines")
-def list_baselines(machine: str, axis: str, session: ReadSessionDep) -> list[dict[str, Any]]:
-    row = _axis(session, machine, axis)
-    rows = session.scalars(
+def list_baselines(row: AxisDep, session: ReadSessionDep) -> list[dict[str, Any]]:
+    made = session.scalars(
         select(Baseline)
         .where(Baseline.axis_id == row.id)
         .order_by(Baseline.created_at, Baseline.id)
     )
-    return [baseline_view(b) for b in rows]
+    return [baseline_view(b) for b in made]
 
 
 @router.post("/baselines", status_code=201, dependencies=[RequireEngineer])
 def create_baseline(machine: str, axis: str, body: BaselineIn, db: DatabaseDep) -> dict[str, Any]:
     """A baseline from chosen healthy AE uploads; every AE upload of the axis is re-assessed."""
     with db.write() as session:
-        row = _axis(session, machine, axis)
+        row = rows.axis_named(session, machine, axis)
         try:
             made = baselines.create(session, row, body.upload_ids, body.feature, body.direction)
         except baselines.BaselineError as exc:
@@ -202,7 +190,7 @@ def create_baseline(machine: str, axis: str, body: BaselineIn, db: DatabaseDep) 
 def retire_baseline(machine: str, axis: str, baseline_id: RowId, db: DatabaseDep) -> dict[str, Any]:
     """Retire a baseline (kept for provenance, no longer matched)."""
     with db.write() as session:
-        row = _axis(session, machine, axis)
+        row = rows.axis_named(session, machine, axis)
         found = session.get(Baseline, baseline_id)
         if found is None or found.axis_id != row.id:
             raise HTTPException(404, f"baseline {baseline_id} not found on axis {axis}")
@@ -218,8 +206,8 @@ def reassess(db: Any, axis_id: int) -> None:
 
 
 @router.get("/alarm-rules")
-def get_rules(machine: str, axis: str, session: ReadSessionDep) -> dict[str, Any]:
-    return alarms.rules_for(session, _axis(session, machine, axis).id)
+def get_rules(row: AxisDep, session: ReadSessionDep) -> dict[str, Any]:
+    return alarms.rules_for(session, row.id).as_dict()
 
 
 @router.put("/alarm-rules", dependencies=[RequireEngineer])
@@ -228,11 +216,11 @@ def put_rules(
 ) -> dict[str, Any]:
     """Change rule settings (merged over the defaults); alarms are re-evaluated."""
     try:
-        rules = alarms.validate_rules(body)
+        rules = alarm_rules.validate(body)
     except ValueError as exc:
         raise HTTPException(422, str(exc)) from exc
     with db.write() as session:
-        row = _axis(session, machine, axis)
+        row = rows.axis_named(session, machine, axis)
         stored = session.get(AlarmRules, row.id)
         if stored is None:
             session.add(AlarmRules(axis_id=row.id, rules=rules))
@@ -245,7 +233,7 @@ def put_rules(
         axis_id = row.id
     alarms.evaluate(db, axis_id)
     with db.read() as session:
-        return alarms.rules_for(session, axis_id)
+        return alarms.rules_for(session, axis_id).as_dict()
 
 
 class SensorCheckIn(BaseModel):
@@ -261,7 +249,7 @@ def add_sensor_check(
 ) -> dict[str, Any]:
     """Record a pencil-lead-break check; returns the sensor's updated health."""
     with db.write() as session:
-        row = _axis(session, machine, axis)
+        row = rows.axis_named(session, machine, axis)
         session.add(
             SensorCheck(
                 axis_id=row.id,

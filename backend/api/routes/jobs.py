@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated
 
 from fastapi import APIRouter, Query
 from sqlalchemy import select
@@ -10,6 +10,7 @@ from sqlalchemy import select
 from backend.api.deps import ReadSessionDep
 from backend.api.schemas import JobOut
 from backend.models import Job
+from backend.states import JobStatus
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
 
@@ -17,7 +18,7 @@ router = APIRouter(prefix="/jobs", tags=["jobs"])
 @router.get("", response_model=list[JobOut])
 def list_jobs(
     session: ReadSessionDep,
-    status: Literal["queued", "processing", "done", "failed"] | None = None,
+    status: JobStatus | None = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
 ) -> list[JobOut]:
     """Running first, then queued in the order they will run, then the newest finished."""
@@ -25,6 +26,13 @@ def list_jobs(
     if status is not None:
         query = query.where(Job.status == status)
     jobs = session.scalars(query.order_by(Job.id.desc()).limit(limit)).all()
-    order = {"processing": 0, "queued": 1, "failed": 2, "done": 3}
-    jobs = sorted(jobs, key=lambda j: (order[j.status], j.id if j.status == "queued" else -j.id))
+    order: dict[str, int] = {
+        JobStatus.PROCESSING: 0,
+        JobStatus.QUEUED: 1,
+        JobStatus.FAILED: 2,
+        JobStatus.DONE: 3,
+    }
+    jobs = sorted(
+        jobs, key=lambda j: (order[j.status], j.id if j.status == JobStatus.QUEUED else -j.id)
+    )
     return [JobOut.of(j) for j in jobs]

@@ -10,10 +10,11 @@ from pydantic import BaseModel, Field, ValidationInfo, field_validator, model_va
 from sqlalchemy import select
 
 import sim_core
+from backend import units
 from backend.api.deps import ReadSessionDep
 from backend.models import Axis, Machine
-from backend.services import models
-from sim_core.machines import AXIS_CHOICES
+from backend.services import references
+from sim_core.machines import AXIS_CHOICES, axes_for
 
 router = APIRouter(tags=["simulation"])
 
@@ -82,15 +83,16 @@ def simulate(body: SimulateIn, session: ReadSessionDep) -> SimulateOut:
         if row is None:
             raise HTTPException(404, f"axis {body.axis!r} of machine {body.machine!r} not found")
         try:
-            target = models.preset(row)
+            target = references.preset(row)
         except ValueError as exc:
             raise HTTPException(422, str(exc)) from exc
     try:
+        kind = target.kind if isinstance(target, sim_core.Axis) else axes_for(target)[0].kind
         result = sim_core.run_scenario(
             target,
             body.profile,
             target=body.target_si(),
-            feed_mm_min=body.feed_mm_min,
+            speed=units.feed_si(body.feed_mm_min, kind),
             duration_s=body.duration_s,
             overrides=body.overrides,
         )

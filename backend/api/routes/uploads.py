@@ -31,9 +31,18 @@ from backend.db import Database
 from backend.ingest.errors import IngestError
 from backend.jobs import runner
 from backend.models import Axis, Job, Machine, ParameterSet, Signal, Upload
-from backend.services import alarms, audit, comparison, downsample, models, signals, upload_changes
+from backend.services import (
+    alarms,
+    audit,
+    comparison,
+    downsample,
+    references,
+    signals,
+    upload_changes,
+)
 from backend.services import uploads as service
 from backend.settings import Settings
+from backend.states import JobStatus
 from backend.storage import results
 from backend.storage.results import ResultKind
 from backend.storage.spool import spool_multipart
@@ -114,7 +123,7 @@ def _content_length(request: Request) -> int | None:
 def _refuse_when_jobs_pile_up(db: Database, settings: Settings) -> None:
     """Back-pressure on processing: 503 + Retry-After when too many jobs wait."""
     with db.read() as session:
-        queued = session.scalar(select(func.count()).where(Job.status == "queued")) or 0
+        queued = session.scalar(select(func.count()).where(Job.status == JobStatus.QUEUED)) or 0
     if queued >= settings.max_queued_jobs:
         raise HTTPException(
             503,
@@ -409,15 +418,15 @@ def compare_now(upload_id: RowId, body: CompareIn, session: ReadSessionDep) -> d
     try:
         axis, data = comparison.load_trace_input(session, upload)
         if body.parameter_set_id is None:
-            ref = models.model_for(session, axis)
+            ref = references.model_for(session, axis)
         else:
             pset = session.get(ParameterSet, body.parameter_set_id)
             if pset is None or pset.axis_id != axis.id:
                 raise HTTPException(
                     422, f"parameter_set_id: set {body.parameter_set_id} is not of axis {axis.name}"
                 )
-            ref = models.from_set(axis, pset)
-        r = comparison.run(data, models.edited(ref, body.overrides), axis.name)
+            ref = references.from_set(axis, pset)
+        r = comparison.run(data, references.edited(ref, body.overrides), axis.name)
     except (ValueError, SimulationError) as exc:
         raise HTTPException(422, str(exc)) from exc
     return {

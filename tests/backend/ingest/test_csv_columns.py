@@ -19,32 +19,12 @@ from backend.ingest.csv_trace import parse_csv_trace
 from backend.ingest.errors import IngestError
 from backend.ingest.sniff import HEAD_BYTES, refusal_reason, sniff_kind
 from backend.ingest.trace import SignalKind, file_axes
+from tests.backend.ingest.mill_columns import AXES, MILL_COLUMNS
 from tests.conftest import DATA
 
 MM = 1e-3  # m per mm
 MM_MIN = 1e-3 / 60.0  # m/s per mm/min
 DEG = math.pi / 180.0  # rad per deg
-
-AXES = ("X1", "Y1", "Z1", "S1")
-QUANTITIES = (
-    "ActualPosition",
-    "ActualVelocity",
-    "ActualAcceleration",
-    "CommandPosition",
-    "CommandVelocity",
-    "CommandAcceleration",
-    "CurrentFeedback",
-    "DCBusVoltage",
-    "OutputCurrent",
-    "OutputVoltage",
-    "OutputPower",
-)
-MILL_COLUMNS = [f"{a}_{q}" for a in AXES for q in QUANTITIES] + [
-    "M1_CURRENT_PROGRAM_NUMBER",
-    "M1_sequence_number",
-    "M1_CURRENT_FEEDRATE",
-    "Machining_Process",
-]
 
 
 def mill_csv(n: int = 50, seed: int = 3) -> tuple[bytes, dict[str, list[str]]]:
