@@ -14,6 +14,7 @@ import time
 import traceback
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from sqlalchemy import select, update
 from sqlalchemy.orm import Session
@@ -22,7 +23,7 @@ from backend.db import Database
 from backend.ingest.errors import IngestError
 from backend.models import Job, Upload, utcnow
 from backend.observability import metrics
-from backend.states import JobKind, JobStatus, UploadStatus
+from backend.states import UNFINISHED_JOB, JobKind, JobStatus, UploadStatus
 
 log = logging.getLogger(__name__)
 
@@ -213,6 +214,26 @@ def _upload_status(job_states: list[str]) -> UploadStatus:
         if state in job_states:
             return UploadStatus(state.value)
     return UploadStatus.DONE
+
+
+def enqueue(
+    session: Session, upload_id: int, kind: JobKind, args: dict[str, Any] | None = None
+) -> Job:
+    """Add a queued job of ``kind`` for an upload inside the caller's transaction (the
+    runner or a queue worker takes it once that commits)."""
+    job = Job(upload_id=upload_id, kind=kind, args=dict(args or {}))
+    session.add(job)
+    return job
+
+
+def pending(session: Session, upload_id: int, kind: JobKind) -> bool:
+    """Whether the upload has a job of ``kind`` still queued or running."""
+    found = session.scalar(
+        select(Job.id).where(
+            Job.upload_id == upload_id, Job.kind == kind, Job.status.in_(UNFINISHED_JOB)
+        )
+    )
+    return found is not None
 
 
 def requeue(

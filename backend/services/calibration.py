@@ -16,13 +16,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from sqlalchemy import select
-
 from backend.jobs.runner import JobContext
 from backend.models import Axis, Job, ParameterSet, Upload
 from backend.services import references
 from backend.services.comparison import TraceInput, load_trace_input
-from backend.states import UNFINISHED_JOB, JobKind
 from sim_core import calibration, identification
 
 FIXED_BY_MACHINE = ("kv", "ff")
@@ -65,17 +62,6 @@ def run_calibrate_job(ctx: JobContext) -> None:
                 fit={**row["fit"], "started_from_parameter_set": start_id, "method": method},
             )
         )
-        if reference:
-            # The trace's own comparison now runs against the model just fitted.
-            pending = session.scalar(
-                select(Job.id).where(
-                    Job.upload_id == ctx.upload_id,
-                    Job.kind == JobKind.COMPARE,
-                    Job.status.in_(UNFINISHED_JOB),
-                )
-            )
-            if pending is None:
-                session.add(Job(upload_id=ctx.upload_id, kind=JobKind.COMPARE))
 
 
 def choose_method(axis: Axis, ref_set: ParameterSet | None, asked: str) -> str:

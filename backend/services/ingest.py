@@ -66,7 +66,7 @@ class Ingested:
     kind: str
     summary: dict[str, Any]
     persist: Callable[[Session, int, str | None, str | None], object]
-    jobs: tuple[str, ...] = field(default=())
+    jobs: tuple[JobKind, ...] = field(default=())
     job_args: dict[str, dict[str, Any]] = field(default_factory=dict)
     samples_file: Path | None = None
     axes: tuple[str, ...] = ()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from backend.jobs import runner
 from backend.jobs.runner import Handler, JobContext
 from backend.models import Job, Upload
 from backend.services import alarms, baselines, health
@@ -31,6 +32,11 @@ def compare(ctx: JobContext) -> None:
 
 def calibrate(ctx: JobContext) -> None:
     run_calibrate_job(ctx)
+    with ctx.db.write() as session:
+        made_reference = bool(session.get_one(Job, ctx.job_id).args.get("reference", True))
+        if made_reference and not runner.pending(session, ctx.upload_id, JobKind.COMPARE):
+            # the trace's own comparison now runs against the model just fitted
+            runner.enqueue(session, ctx.upload_id, JobKind.COMPARE)
     if (axis_id := _axis_id(ctx)) is not None:
         alarms.evaluate(ctx.db, axis_id)
 

@@ -27,7 +27,8 @@ from sqlalchemy.orm import Session
 from backend import units
 from backend.db import Database
 from backend.ingest.sniff import HEAD_BYTES, KINDS, refusal_reason, sniff_kind
-from backend.models import AERecordRow, Axis, IdempotencyKey, Job, Machine, Upload, UploadChunk
+from backend.jobs import runner
+from backend.models import AERecordRow, Axis, IdempotencyKey, Machine, Upload, UploadChunk
 from backend.services.ingest import PARSE_OPTIONS, AxisInfo, Ingested, ingest, samples_path
 from backend.states import UploadStatus
 from backend.storage.blobs import BlobStore, blob_store
@@ -213,9 +214,8 @@ def place(
     upload.error = None
     session.flush()
     ingested.persist(session, upload.id, samples_key, upload.content_key)
-    session.add_all(
-        Job(upload_id=upload.id, kind=k, args=ingested.job_args.get(k, {})) for k in ingested.jobs
-    )
+    for k in ingested.jobs:
+        runner.enqueue(session, upload.id, k, ingested.job_args.get(k))
     more = []
     for name in ingested.axes[1:]:
         part = Upload(
@@ -238,7 +238,8 @@ def place(
         )
         session.add(part)
         session.flush()
-        session.add_all(Job(upload_id=part.id, kind=k) for k in ingested.jobs)
+        for k in ingested.jobs:
+            runner.enqueue(session, part.id, k)
         more.append(part.id)
     return more
 
