@@ -11,7 +11,7 @@ from starlette.exceptions import HTTPException
 
 from backend.errors import NotFoundError
 from backend.ingest.errors import IngestError
-from backend.services.machines import MachineError
+from backend.services.axis_specs import MachineError
 from backend.services.uploads import UploadError
 from backend.storage.spool import SpoolError
 

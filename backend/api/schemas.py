@@ -9,7 +9,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from backend import units
 from backend.models import Axis, Job, Machine, Upload
-from backend.services.machines import display_scale
+from backend.services.axis_specs import display_scale
 
 
 class HealthOut(BaseModel):

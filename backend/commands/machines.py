@@ -129,7 +129,7 @@ def _run(command: str, data_dir: Path | None, action: Callable[[Database], str])
     """Run ``action`` on the database; print its text, or the refusal (exit code 2)."""
     from sqlalchemy.exc import OperationalError
 
-    from backend.services.machines import MachineError
+    from backend.services.axis_specs import MachineError
 
     try:
         with _database(data_dir, sys.stderr) as db:
@@ -242,7 +242,7 @@ def run_show(args: argparse.Namespace) -> int:
 
 
 def run_machine_data(args: argparse.Namespace) -> int:
-    from backend.services import machines as service
+    from backend.services import machine_data
 
     def attach(db: Database) -> str:
         try:
@@ -250,7 +250,7 @@ def run_machine_data(args: argparse.Namespace) -> int:
         except OSError as exc:
             raise CommandError(f"cannot read {args.file}: {exc.strerror}") from None
         with db.write() as session:
-            _, report = service.attach_machine_data(
+            _, report = machine_data.attach_machine_data(
                 session,
                 args.name,
                 args.axis,

@@ -23,7 +23,9 @@ from backend.api.schemas import (
 )
 from backend.db import Database
 from backend.models import Axis, Machine
+from backend.services import machine_data
 from backend.services import machines as service
+from backend.services.axis_specs import MAX_MACHINE_DATA_BYTES
 from sim_core import templates
 
 router = APIRouter(tags=["machines"])
@@ -155,7 +157,7 @@ async def attach_machine_data(
 ) -> Any:
     """Apply a SINUMERIK machine-data file (the raw body) to the axis's parameters; values
     a user typed are kept. Returns the axis and what was applied."""
-    limit = service.MAX_MACHINE_DATA_BYTES
+    limit = MAX_MACHINE_DATA_BYTES
     content_type = request.headers.get("content-type", "").split(";")[0].strip().lower()
     if content_type and not (
         content_type.startswith("text/") or content_type == "application/octet-stream"
@@ -189,7 +191,7 @@ def _attach(
     db: Database, machine: str, axis: str, content: bytes, filename: str, md_axis: str | None
 ) -> Any:
     with db.write() as session:
-        row, report = service.attach_machine_data(
+        row, report = machine_data.attach_machine_data(
             session, machine, axis, content, filename=filename, md_axis=md_axis
         )
         base = _axis_out(session, row)
