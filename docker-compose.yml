@@ -93,6 +93,11 @@ services:
       AXISWATCH_ALLOWED_HOSTS: ${AXISWATCH_ALLOWED_HOSTS:-axiswatch}
     expose:
       - "8000"
+    # Several app processes (each parses the uploads it receives, on one core) behind the
+    # proxy, which resolves plant-app to every replica when it starts: restart the proxy
+    # after changing the count (benchmarks/scale_out.py measures 1 -> 2).
+    deploy:
+      replicas: ${AXISWATCH_APP_REPLICAS:-1}
     networks: [default, plant-edge]
     volumes:
       - axiswatch-plant-data:/data

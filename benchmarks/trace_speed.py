@@ -7,12 +7,17 @@ dir; five 2 ms servo signals and two 4 ms IPO signals of a back-and-forth trapez
 noisy where real signals are noisy, so value-on-change and row omission both occur),
 then times, in one process:
 
-- ``parse_sinumerik`` (streaming iterparse, frame cleared as it goes), median of repeats;
+- ``parse_sinumerik`` (expat streaming the file, the jitted row reader reading the rec
+  rows), median of repeats;
+- the same parser with the row reader off (expat's callbacks read every row, which is
+  what the parser did before the row reader, at about the same speed);
 - a naive baseline: ``ElementTree.parse`` of the whole document, then Python loops that
   forward-fill each signal into lists (what a first attempt looks like);
 - peak Python heap (tracemalloc) of both, against the file size.
 
-Prints ``RESULT parse_ms_per_mb=<ms>`` (target <= 60). The model comparison's real-time
+Prints ``RESULT parse_ms_per_mb=<ms>`` (wall median, target <= 40) and
+``parse_cpu_ms_per_mb`` (this process's CPU time per MB, which the others' load inflates
+less). The model comparison's real-time
 factor (``compare_rtf``, target >= 100) comes from :func:`compare_rtf`.
 """
 
@@ -29,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from backend.ingest import sinumerik_xml
 from backend.ingest.csv_trace import parse_csv_trace
 from backend.ingest.sinumerik import parse_sinumerik
 from backend.ingest.sinumerik_writer import sinumerik_signal, write_sinumerik
@@ -121,12 +127,12 @@ def compare_rtf(duration_s: float = 60.0, repeats: int = 3) -> float:
     residual and move metric — what the ``compare`` job does. Median after a warm-up run.
     """
     from backend.demo_traces import simulated_trace_xml
-    from backend.services import comparison, models
+    from backend.services import comparison, references
     from sim_core import machines
 
     xml = simulated_trace_xml("Y1", duration_s=duration_s, distance=0.5)
     trace = list(parse_sinumerik(xml, axis_names={2: "Y1"}))
-    model = models.Reference("full", None, full=machines.GEISS_AXES["Y1"])
+    model = references.Reference("full", None, full=machines.GEISS_AXES["Y1"])
 
     def once() -> None:
         data = comparison.trace_input(trace, "Y1")
@@ -164,7 +170,12 @@ def main() -> None:
             f"written in {t_write:.2f} s"
         )
 
+        c0 = time.process_time()
         t_ours, t_ours_min = timed(lambda: parse_sinumerik(path), args.repeats)
+        cpu_ours = (time.process_time() - c0) / args.repeats  # load-proof: this process's CPU
+        sinumerik_xml.FAST_ROWS = False
+        t_callbacks = timed(lambda: parse_sinumerik(path), max(1, args.repeats // 2))[0]
+        sinumerik_xml.FAST_ROWS = True
         t_naive = timed(lambda: naive_parse(path), max(1, args.repeats // 2))[0]
         t_tree = timed(lambda: ET.parse(path), max(1, args.repeats // 2))[0]
         mem_ours = peak_memory(lambda: parse_sinumerik(path))
@@ -173,7 +184,12 @@ def main() -> None:
 
         print(
             f"parse_sinumerik      : {t_ours * 1e3:8.1f} ms  {t_ours * 1e3 / mb:6.1f} ms/MB"
-            f"  (fastest {t_ours_min * 1e3 / mb:.1f} ms/MB; the machine is shared)"
+            f"  (fastest {t_ours_min * 1e3 / mb:.1f} ms/MB, CPU {cpu_ours * 1e3 / mb:.1f} ms/MB; "
+            "the machine is shared)"
+        )
+        print(
+            f"expat callbacks only : {t_callbacks * 1e3:8.1f} ms  "
+            f"{t_callbacks * 1e3 / mb:6.1f} ms/MB  ({t_callbacks / t_ours:.1f}x slower)"
         )
         print(f"ElementTree.parse    : {t_tree * 1e3:8.1f} ms  {t_tree * 1e3 / mb:6.1f} ms/MB")
         print(
@@ -202,6 +218,7 @@ def main() -> None:
         )
 
     result = f"RESULT parse_ms_per_mb={t_ours * 1e3 / mb:.1f}"
+    result += f" parse_cpu_ms_per_mb={cpu_ours * 1e3 / mb:.1f}"
     result += f" compare_rtf={compare_rtf():.0f}"
     print(result)
 
