@@ -1,9 +1,13 @@
 """Real-time factor of the drive model (simulated seconds per wall-clock second).
 
 (a) one linear axis (Y1), full cascade, 16 kHz current loop, 8 kHz speed, 1 kHz position;
-(b) the whole machine in one kernel call: X, coupled Y1/Y2, Z, B, C.
+(b) the whole machine in one kernel call: X, coupled Y1/Y2, Z, B, C;
+(c) the baseline in the same process: a hand-written semi-implicit Euler ``@njit`` loop of
+the same cascade for the same Y1 axis and setpoint (``benchmarks/_reference_kernel.py``;
+no energies, loads, play, field weakening or screw stiffness along the travel).
 Medians of repeats after JIT warm-up; plus the same kernel as plain Python (``.py_func``) on
-a short window, for the ratio. Prints ``RESULT rtf_axis=<x> rtf_machine=<x>``.
+a short window, for the ratio. Prints
+``RESULT rtf_axis=<x> rtf_machine=<x> rtf_reference_euler=<x> axis_over_reference=<x>``.
 
 Run: ``.venv/bin/python benchmarks/sim_speed.py [--repeats N]``
 """
@@ -12,10 +16,18 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
+from pathlib import Path
+
+import numpy as np
 
 import sim_core
-from sim_core import GEISS_AXES, GEISS_GANTRY, G01Moves, simulate
+from sim_core import GEISS_AXES, GEISS_GANTRY, G01Moves, SolverConfig, simulate
+from sim_core._pack import pack_axes
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _reference_kernel import euler_axis, params
 
 
 def _moves(axis: str, span: float, feed: float, a_max: float, n: int = 6) -> G01Moves:
@@ -51,6 +63,19 @@ def _rtf(fn, duration: float, repeats: int, key: str = "") -> float:
     return duration / statistics.median(wall)
 
 
+def _reference_run(axis, sp, duration: float):
+    """The reference loop's inputs for ``axis`` on ``sp`` (as :func:`simulate` samples the
+    setpoint) and a function that runs it."""
+    solver = SolverConfig()
+    n_steps = round(duration / solver.T_c)
+    t_pos = np.arange(n_steps // solver.n_position + 2) * solver.T_x
+    x_ref = sp.sample(t_pos)[0]
+    P = pack_axes([axis], solver, None, ("Y1", "Y2"), False)
+    prm = params(P, 0, float(sp.x0))
+    n_dec = round(solver.T_rec / solver.T_c)
+    return lambda: euler_axis(prm, x_ref, solver.T_c, n_steps, n_dec)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7)
@@ -70,6 +95,12 @@ def main() -> None:
         lambda: simulate(machine, SETPOINTS, T, gantry=GEISS_GANTRY), T, args.repeats, "machine"
     )
 
+    ref = _reference_run(axis, sp, T)
+    ref()  # compile (or load the cache)
+    rtf_ref = _rtf(ref, T, args.repeats, "reference")
+    # the same cascade: the two loops' load positions agree to the discretisation
+    dx = float(np.abs(ref()[:, 0] - simulate(axis, sp, T).x_L).max())
+
     T_pwm = 0.5
     pwm = sim_core.SolverConfig(pwm=True)
     rtf_pwm = _rtf(lambda: simulate(axis, sp, T_pwm, solver=pwm), T_pwm, 3)
@@ -86,8 +117,18 @@ def main() -> None:
         f"jit on the same window {rtf_axis_short:.0f}x -> jit/python = "
         f"{rtf_axis_short / rtf_py:.0f}"
     )
-    print(f"by CPU time (process_time): axis {CPU['axis']:.0f}x, machine {CPU['machine']:.0f}x")
-    print(f"RESULT rtf_axis={rtf_axis:.1f} rtf_machine={rtf_machine:.1f}")
+    print(
+        f"reference: hand-written semi-implicit Euler loop, same axis: {rtf_ref:.0f}x real time "
+        f"(load positions within {dx * 1e6:.2f} um of the kernel's)"
+    )
+    print(
+        f"by CPU time (process_time): axis {CPU['axis']:.0f}x, machine {CPU['machine']:.0f}x, "
+        f"reference {CPU['reference']:.0f}x"
+    )
+    print(
+        f"RESULT rtf_axis={rtf_axis:.1f} rtf_machine={rtf_machine:.1f} "
+        f"rtf_reference_euler={rtf_ref:.1f} axis_over_reference={rtf_axis / rtf_ref:.2f}"
+    )
 
 
 if __name__ == "__main__":

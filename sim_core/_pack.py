@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
+from numba import njit
 
 from ._arrays import (
     FOUR_MASS,
@@ -31,6 +32,8 @@ from .machines import RPM, Axis, GantryParams
 from .mechanics import LinearTrainParams, four_mass
 
 __all__ = [
+    "AxisConst",
+    "axis_const",
     "pack_axes",
     "pack_control",
     "pack_coupling",
@@ -224,4 +227,174 @@ def pack_axes(
         encoder=pack_encoder(axes),
         control=pack_control(axes, solver),
         coupling=pack_coupling(axes, gantry, gantry_pair),
+    )
+
+
+class AxisConst(NamedTuple):
+    """One axis's packed parameters as scalars, taken once per run so that the kernel's
+    inner loop reads constants, not arrays (fields as in :mod:`sim_core._arrays`, SI)."""
+
+    # motor and inverter (MotorArrays)
+    R_s: float
+    L_d: float
+    L_q: float
+    psi_f: float
+    p: float
+    i_max: float
+    w_max: float
+    u_max: float
+    u_dc: float
+    # drive train (TrainArrays)
+    kind: int
+    r: float
+    J_1: float
+    m_2: float
+    J_eq: float
+    k: float
+    d: float
+    b: float
+    L_S: float
+    x_S0: float
+    k_S: float
+    k_12: float
+    k_Mn: float
+    m_ch2: float
+    m_ch3: float
+    d_12: float
+    d_23: float
+    d_34: float
+    # friction (FrictionArrays)
+    F_c: float
+    F_s: float
+    v_s: float
+    delta: float
+    sigma: float
+    v_eps: float
+    T_f: float
+    k_Td: float
+    B_M: float
+    w_eps: float
+    gms_n: int
+    gms_C: float
+    # encoder (EncoderArrays)
+    q_M: float
+    q_L: float
+    direct: float
+    # control (ControlArrays)
+    alpha_c: float
+    fw: bool
+    K_p_w: float
+    K_i_w: float
+    tau_max: float
+    a_ramp: float
+    a_lp: float
+    kv: float
+    ff_v: float
+    ff_t: float
+    # gantry coupling (CouplingArrays)
+    coupled: bool
+    k_cpl: float
+    d_cpl: float
+    # derived: the screw stiffness follows the nut; load-side speed (over v_s) above which
+    # the Stribeck hump is below the rounding of F_c (:func:`stribeck_flat_above`); the
+    # squared voltage inside which the current PI does not limit; divergence limits
+    # (i, w_M, v_L)
+    screw: bool
+    u_flat: float
+    u_lin2: float
+    i_lim: float
+    w_lim: float
+    v_lim: float
+
+
+@njit(cache=True)
+def stribeck_flat_above(F_c: float, F_s: float, delta: float, n_gms: int) -> float:
+    """``u = |v| / v_s`` above which the Stribeck curve (eq. 3-77) is ``F_c`` to the last bit.
+
+    ``F_c + (F_s - F_c) exp(-u^delta)`` rounds to ``F_c`` exactly once the hump is below a
+    quarter of ``F_c``'s last place (``2^-55 F_c``): ``u^delta > ln((F_s - F_c) / F_c) + 55 ln 2``,
+    plus 1 for the rounding of ``exp`` and of ``u^delta``. So the kernel may skip the ``exp``
+    there without changing a bit. ``inf`` (never skip) with Maxwell-slip elements (the slide
+    secant is only ``sigma`` then) or without Coulomb friction; ``-1`` (always) without hump.
+    """
+    if n_gms > 0 or not F_c > 0.0:
+        return math.inf
+    if F_s == F_c:
+        return -1.0
+    T = math.log((F_s - F_c) / F_c) + 55.0 * math.log(2.0) + 1.0
+    return max(T, 0.0) ** (1.0 / delta) * (1.0 + 1e-9)
+
+
+@njit(cache=True)
+def axis_const(P: AxisArrays, a: int) -> AxisConst:
+    """Axis ``a`` of the packed arrays as :class:`AxisConst`."""
+    M, T, Fr, En, C, Cp = P.motor, P.train, P.friction, P.encoder, P.control, P.coupling
+    kind = T.kind[a]
+    # (conditions outside the call: numba refuses control flow among many arguments)
+    fw = C.fw[a] > 0.0
+    coupled = Cp.partner[a] >= 0
+    screw = kind != RIGID and T.L_S[a] > 0.0
+    return AxisConst(
+        M.R_s[a],
+        M.L_d[a],
+        M.L_q[a],
+        M.psi_f[a],
+        M.p[a],
+        M.i_max[a],
+        M.w_max[a],
+        M.u_max[a],
+        M.u_dc[a],
+        kind,
+        T.r[a],
+        T.J_1[a],
+        T.m_2[a],
+        T.J_eq[a],
+        T.k[a],
+        T.d[a],
+        T.b[a],
+        T.L_S[a],
+        T.x_S0[a],
+        T.k_S[a],
+        T.k_12[a],
+        T.k_Mn[a],
+        T.m_ch2[a],
+        T.m_ch3[a],
+        T.d_12[a],
+        T.d_23[a],
+        T.d_34[a],
+        Fr.F_c[a],
+        Fr.F_s[a],
+        Fr.v_s[a],
+        Fr.delta[a],
+        Fr.sigma[a],
+        Fr.v_eps[a],
+        Fr.T_f[a],
+        Fr.k_Td[a],
+        Fr.B_M[a],
+        Fr.w_eps[a],
+        Fr.gms_n[a],
+        Fr.gms_C[a],
+        En.q_M[a],
+        En.q_L[a],
+        En.direct[a],
+        C.alpha_c[a],
+        fw,
+        C.K_p_w[a],
+        C.K_i_w[a],
+        C.tau_max[a],
+        C.a_ramp[a],
+        C.a_lp[a],
+        C.kv[a],
+        C.ff_v[a],
+        C.ff_t[a],
+        coupled,
+        Cp.k_cpl[a],
+        Cp.d_cpl[a],
+        screw,
+        stribeck_flat_above(Fr.F_c[a], Fr.F_s[a], Fr.delta[a], Fr.gms_n[a]),
+        # |u|^2 below which sqrt(|u|^2) < u_max for sure (squares rounded: 1e-12 margin)
+        M.u_max[a] ** 2 * (1.0 - 1e-12),
+        20.0 * M.i_max[a],
+        5.0 * M.w_max[a],
+        5.0 * M.w_max[a] * T.r[a],
     )

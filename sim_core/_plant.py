@@ -13,6 +13,11 @@ from __future__ import annotations
 
 from numba import njit
 
+from ._arrays import FOUR_MASS, RIGID, TWO_MASS
+from ._pack import AxisConst
+from .friction import bearing_secant, slide_secant
+from .mechanics import screw_stiffness_at
+
 
 @njit(cache=True)
 def play_spring(delta: float, ddot: float, k: float, d: float, b: float) -> tuple[float, float]:
@@ -255,3 +260,134 @@ def two_mass_damper_loss(
     """Work of the two-mass damper over ``h``, ``h d (r w_M - v_L) (r w_M - v_L)_mid``, J,
     with the start-of-step (force) and mid-step speeds."""
     return h * d * (r * w_old - v_old) * (r * w_mid - v_mid)
+
+
+# ---- one plant sub-step of one axis, as the kernel sequences it ---------------------------
+
+
+@njit(cache=True, inline="always")
+def train_forces(
+    c: AxisConst,
+    theta_M: float,
+    w_M: float,
+    x_L: float,
+    v_L: float,
+    y_2: float,
+    y_3: float,
+    v_2: float,
+    v_3: float,
+    k_now: float,
+) -> tuple[float, float, float, float]:
+    """Drive-train forces from the states at the start of the sub-step; returns
+    ``(k_now, F_a, F_m, F_23)``: the screw-dependent stiffness now (two-mass ``k``, four-mass
+    ``k_23``; it follows the nut along the clamped screw if ``L_S > 0``), the force on the
+    load (axial nut force), on the motor side (times ``r``: torque) and the four-mass screw
+    spring, N | N m. The rigid body has none."""
+    kind = c.kind
+    if c.screw:
+        k_S = screw_stiffness_at(c.k_S, c.L_S, c.x_S0 + x_L)
+        k_now = series_stiffness(c.k_12, k_S, c.k_Mn) if kind == TWO_MASS else k_S
+    if kind == TWO_MASS:
+        F_a = two_mass_force(theta_M, w_M, x_L, v_L, c.r, k_now, c.d, c.b)
+        return k_now, F_a, F_a, 0.0
+    if kind == FOUR_MASS:
+        F_m, F_23, F_a = four_mass_forces(
+            theta_M, w_M, y_2, y_3, v_2, v_3, x_L, v_L, c.r, c.k_12, k_now, c.k_Mn,
+            c.d_12, c.d_23, c.d_34, c.b,
+        )  # fmt: skip
+        return k_now, F_a, F_m, F_23
+    return k_now, 0.0, 0.0, 0.0
+
+
+@njit(cache=True, inline="always")
+def mechanics_substep(
+    c: AxisConst,
+    F_g: float,
+    state: tuple[float, float, float, float, float, float, float, float],
+    tau_M: float,
+    tau_L: float,
+    F_L: float,
+    F_a: float,
+    F_m: float,
+    F_23: float,
+    F_cp: float,
+    v_q: float,
+    E_loss: float,
+    E_ext: float,
+    h: float,
+) -> tuple[
+    tuple[float, float, float, float, float, float, float, float], float, float, float, float
+]:
+    """Advance one axis's mechanics over ``h``; returns ``(state, tau_f, F_f, E_loss, E_ext)``.
+
+    ``state = (theta_M, w_M, x_L, v_L, y_2, y_3, v_2, v_3)``; the speeds by semi-implicit
+    Euler with the bearing and slide friction secants implicit (:func:`rigid_step`,
+    :func:`two_mass_step`), the four-mass chain (:func:`chain_step`), then the positions;
+    ``F_g`` is the Maxwell-slip elements' force (explicit; the caller advances the elements
+    with the new speed, :func:`~sim_core.friction.gms_advance`). Forces: motor torque
+    ``tau_M`` and load ``tau_L`` (N m), load force ``F_L``, train forces ``F_a``, ``F_m``,
+    ``F_23``, gantry force ``F_cp`` (N | N m); the partner carriage's speed ``v_q`` (as it
+    stands when this axis is stepped) books half the beam damper's loss. Energies (J) are
+    booked with the mid-step speeds the step implies.
+    """
+    th, w_old, x, v_old, y_2, y_3, v_2, v_3 = state
+    kind = c.kind
+    r = c.r
+    n_g = c.gms_n
+    c_M = bearing_secant(w_old, F_a, c.T_f, c.k_Td, c.B_M, c.w_eps)
+    # the slide moves with the motor in the rigid body
+    v_sl = r * w_old if kind == RIGID else v_old
+    av = abs(v_sl)
+    if av >= c.v_eps and av / c.v_s > c.u_flat:
+        # sliding on the flat of the Stribeck curve: the same secant, bit for bit, without
+        # its exp (AxisConst.u_flat)
+        c_L = c.F_c / av + c.sigma
+    else:
+        c_L = slide_secant(v_sl, n_g, c.F_c, c.F_s, c.v_s, c.delta, c.sigma, c.v_eps)
+    if kind == RIGID:
+        w = rigid_step(w_old, tau_M, tau_L, F_L, F_cp, F_g, r, c.J_eq, c_M, c_L, h)
+        v = r * w
+    else:
+        w, v = two_mass_step(
+            w_old, v_old, tau_M, tau_L, F_m, F_a, F_L, F_cp, F_g, r, c.J_1, c.m_2, c_M, c_L, h
+        )
+    tf = c_M * w
+    Ff = c_L * v + F_g
+    w_m = 0.5 * (w + w_old)
+    v_m = 0.5 * (v + v_old)
+    E_loss += h * (tf * w_m + Ff * v_m)
+    if kind == FOUR_MASS:
+        v_2o, v_3o = v_2, v_3
+        y_2, y_3, v_2, v_3 = chain_step(y_2, y_3, v_2o, v_3o, F_m, F_23, F_a, c.m_ch2, c.m_ch3, h)
+        E_loss = four_mass_damper_loss(
+            E_loss, w_old, w_m, v_2o, 0.5 * (v_2o + v_2), v_3o, 0.5 * (v_3o + v_3),
+            v_old, v_m, F_a != 0.0, r, c.d_12, c.d_23, c.d_34, h,
+        )  # fmt: skip
+    elif kind == TWO_MASS and F_a != 0.0:
+        E_loss += two_mass_damper_loss(w_old, w_m, v_old, v_m, r, c.d, h)
+    E_ext += h * (tau_L * w_m + F_L * v_m)
+    if c.coupled:
+        # half the coupling damper loss on each side
+        E_loss += h * 0.5 * c.d_cpl * (v_old - v_q) ** 2
+    th += h * w
+    x = r * th if kind == RIGID else x + h * v
+    return (th, w, x, v, y_2, y_3, v_2, v_3), tf, Ff, E_loss, E_ext
+
+
+@njit(cache=True, inline="always")
+def stored_energy(
+    c: AxisConst,
+    state: tuple[float, float, float, float, float, float, float, float],
+    k_now: float,
+) -> float:
+    """Kinetic + spring energy of one axis's mechanics, J (:func:`two_mass_energy`,
+    :func:`four_mass_energy`; the rigid body ``J_eq w_M^2 / 2``)."""
+    th, w, x, v, y_2, y_3, v_2, v_3 = state
+    if c.kind == RIGID:
+        return 0.5 * c.J_eq * w**2
+    if c.kind == FOUR_MASS:
+        return four_mass_energy(
+            th, w, y_2, y_3, v_2, v_3, x, v, c.r, c.J_1, c.m_ch2, c.m_ch3, c.m_2, c.k_12,
+            k_now, c.k_Mn, c.b,
+        )  # fmt: skip
+    return two_mass_energy(th, w, x, v, c.r, c.J_1, c.m_2, k_now, c.b)

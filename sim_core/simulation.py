@@ -217,8 +217,7 @@ def simulate(
         pwm=int(solver.pwm),
         f_pwm=float(solver.f_pwm),
     )
-    # with NUMBA_DISABLE_JIT=1 the kernel is already the plain function (no .py_func)
-    fn = getattr(_kernel.run, "py_func", _kernel.run) if py_func else _kernel.run
+    fn = _kernel.run_python if py_func else _kernel.run
     status = fn(P, S, x_ref, v_ref, a_ref, *tabs, exc, theta0, x0, out)
     if status[0] != 0:
         t_fail = (int(status[1]) + 1) * solver.T_c
