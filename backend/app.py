@@ -7,10 +7,9 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from fastapi import APIRouter, FastAPI
-from fastapi.staticfiles import StaticFiles
 
 from backend import __version__, demo, migrations
-from backend.api import errors, security_headers
+from backend.api import compression, errors, security_headers
 from backend.api.admission import BodyPace, UploadSlots
 from backend.api.auth import RequireViewer
 from backend.api.hosts import AllowedHosts
@@ -21,6 +20,7 @@ from backend.api.routes import (
     auth,
     axes,
     axis_health,
+    docs,
     frontend,
     health,
     jobs,
@@ -82,6 +82,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         version=__version__,
         description="Condition monitoring for CNC feed drives: model-referenced and AE.",
         lifespan=lifespan,
+        # /docs and /redoc come from routes/docs.py, with their assets from this app (no CDN).
+        docs_url=None,
+        redoc_url=None,
     )
     app.state.settings = settings
     app.state.db = db
@@ -109,6 +112,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         window_s=settings.upload_rate_window_s,
         deadline_s=settings.upload_deadline_s,
     )
+    # Inside the security headers too: their BaseHTTPMiddleware streams every body, which
+    # would hide a small response's size from the gzip threshold.
+    compression.install(app)
     security_headers.install(app)
     app.add_middleware(AllowedHosts, hosts=settings.allowed_host_list)  # before any work
     # Added last, so outermost: the request id covers every other middleware's responses.
@@ -124,9 +130,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         api.include_router(module.router, dependencies=[RequireViewer])
     app.include_router(api)
     app.include_router(operations.router)
+    app.include_router(docs.router)
     app.include_router(viewer_routes.client_router)
     app.include_router(frontend.router)
-    app.mount("/static", StaticFiles(directory=frontend.FRONTEND_DIR), name="static")
+    app.mount("/static", frontend.static_files(), name="static")
     return app
 
 

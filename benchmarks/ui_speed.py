@@ -7,15 +7,19 @@ run). Measured after every upload's jobs are done, so the axis view draws the co
 
 - ``COLD``: a fresh browser profile per load (empty HTTP and code cache: a first visit).
 - ``WARM``: one profile that has seen each page three times before (a returning user: HTTP
-  cache and Chromium's V8 code cache for the long-cached Plotly bundle).
+  cache and Chromium's V8 code cache for the immutable, content-hashed Plotly bundle).
 
-Prints ``RESULT overview_ms=<ms> axis_view_ms=<ms> zoom_refetch_ms=<ms>`` from the WARM
-medians (axis view: the slower of the 1-hour trace, replayed in windows from its
-standstills, and the demo trace, each with its comparison; zoom: Plotly relayout to the
-re-fetched, redrawn chart of the 1-hour trace), targets 1500 / 2000 / 300 ms, and
-``COLD ...`` with the first-visit medians. Per page it
-prints what the time went on (API responses, Plotly download and execution). Baselines in
-the same run: a 200 000-point trace fetch and the axis view of the short demo trace.
+Prints ``COLD ...`` and ``WARM ...`` medians, then ``RESULT overview_ms=<ms>
+axis_view_ms=<ms> zoom_refetch_ms=<ms>`` from the COLD medians (axis view: the slower of
+the 1-hour trace, replayed in windows from its standstills, and the demo trace, each with
+its comparison; zoom: Plotly relayout to the re-fetched, redrawn chart of the 1-hour trace,
+in the warm profile), targets 1000 / 1500 / 200 ms. Per page it prints what the time went
+on (API responses, Plotly download and execution), and the machine's load average.
+
+Baselines in the same run: the cold overview with the full 4.8 MB Plotly bundle of the
+``plotly`` wheel against the app's partial bundle, both handed to the browser by the same
+Playwright route (so only the bundle differs); a zoom window's trace fetch with and without
+gzip; a 200 000-point trace fetch; the axis view of the short demo trace.
 
     .venv/bin/python benchmarks/ui_speed.py [--hours 1.0] [--ae-samples 10000000]
 """
@@ -23,6 +27,7 @@ the same run: a 200 000-point trace fetch and the axis view of the short demo tr
 from __future__ import annotations
 
 import argparse
+import gzip
 import io
 import os
 import socket
@@ -44,6 +49,7 @@ from backend.ingest.sinumerik_writer import sinumerik_signal, write_sinumerik
 from tests.browser.conftest import ARGS, CHROMIUM  # the same Chromium, flags as the tests
 
 PASSWORD = "benchmark-password-123"
+PARTIAL_BUNDLE = Path(__file__).resolve().parent.parent / "frontend/vendor/plotly-axiswatch.min.js"
 T_SERVO = 0.002
 
 
@@ -118,7 +124,25 @@ def start(data: Path) -> tuple[subprocess.Popen[bytes], str]:
     raise SystemExit("server did not start")
 
 
-TARGETS = {"overview": 1500.0, "axis": 2000.0, "zoom": 300.0}
+TARGETS = {"overview": 1000.0, "axis": 1500.0, "zoom": 200.0}
+PLOTLY_ROUTE = "**/static/vendor/plotly-axiswatch.*.min.js"
+
+
+def full_plotly_bundle() -> bytes | None:
+    """The full plotly.js bundle shipped in the ``plotly`` wheel (the app's bundle before
+    the partial one), or None without that package."""
+    try:
+        from importlib import resources
+
+        return resources.files("plotly").joinpath("package_data", "plotly.min.js").read_bytes()
+    except (ImportError, FileNotFoundError):
+        return None
+
+
+def load() -> str:
+    one, five, fifteen = os.getloadavg()
+    return f"load average {one:.2f} {five:.2f} {fifteen:.2f} on {os.cpu_count()} cores"
+
 
 # What a drawn page spent its time on, from the page's own performance entries (ms from
 # navigation start): API responses, the Plotly bundle's download and its execution.
@@ -143,6 +167,12 @@ def main() -> None:
     ap.add_argument("--hours", type=float, default=1.0)
     ap.add_argument("--ae-samples", type=int, default=10_000_000)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument(
+        "--skip-ae",
+        action="store_true",
+        help="no AE capture and no AE view (the overview, "
+        "axis view and zoom figures do not need them)",
+    )
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         proc, url = start(Path(tmp) / "data")
@@ -172,7 +202,16 @@ def wait_for_jobs(client: httpx.Client, timeout_s: float = 900.0) -> None:
 class Pages:
     """Loads dashboard pages in one browser profile and times them."""
 
-    def __init__(self, pw: Playwright, profile: Path, url: str, cookies: list[Any]) -> None:
+    def __init__(
+        self,
+        pw: Playwright,
+        profile: Path,
+        url: str,
+        cookies: list[Any],
+        plotly_body: bytes | None = None,
+    ) -> None:
+        """``plotly_body``: hand the browser these bytes for the Plotly bundle (from a
+        Playwright route, uncompressed, not cached) instead of the server's."""
         self.url = url
         self.ctx: BrowserContext = pw.chromium.launch_persistent_context(
             str(profile),
@@ -181,6 +220,14 @@ class Pages:
             viewport={"width": 1400, "height": 1000},
         )
         self.ctx.add_cookies(cookies)
+        if plotly_body is not None:
+            body = plotly_body
+            self.ctx.route(
+                PLOTLY_ROUTE,
+                lambda route: route.fulfill(
+                    status=200, body=body, headers={"Content-Type": "text/javascript"}
+                ),
+            )
         self.page: Page = self.ctx.pages[0] if self.ctx.pages else self.ctx.new_page()
         self.errors: list[str] = []
         self.page.on("pageerror", lambda exc: self.errors.append(str(exc)))
@@ -266,12 +313,14 @@ def run(url: str, args: argparse.Namespace, tmp: Path) -> None:
         files={"file": ("long.xml", xml)},
     ).json()
     print(f"uploaded and parsed in {time.perf_counter() - t0:.1f} s: {trace}", flush=True)
-    capture = client.post(
-        "/api/v1/uploads",
-        data={"machine": "GEISS", "axis": "Y1", "sample_rate_hz": "1e6"},
-        files={"file": ("big.npy", big_capture(args.ae_samples))},
-    ).json()
-    print(f"{args.ae_samples / 1e6:.0f} M-sample capture: {capture}", flush=True)
+    capture = None
+    if not args.skip_ae:
+        capture = client.post(
+            "/api/v1/uploads",
+            data={"machine": "GEISS", "axis": "Y1", "sample_rate_hz": "1e6"},
+            files={"file": ("big.npy", big_capture(args.ae_samples))},
+        ).json()
+        print(f"{args.ae_samples / 1e6:.0f} M-sample capture: {capture}", flush=True)
     wait_for_jobs(client)
     t0 = time.perf_counter()
     full = client.get(f"/api/v1/uploads/{trace['id']}/trace", params={"max_points": 200_000})
@@ -286,12 +335,10 @@ def run(url: str, args: argparse.Namespace, tmp: Path) -> None:
         "overview": ("/", ("uploads-chart",), "^$"),
         "axis": (f"/axis/GEISS/Y1?upload={trace['id']}", axis_charts, "^$"),
         "axis_demo": ("/axis/GEISS/Y1?upload=1", axis_charts, "^$"),
-        "ae": (
-            f"/ae?upload={capture['id']}",
-            ("waveform-chart", "spectrum-chart", "trend-chart"),
-            "^$",
-        ),
     }
+    if capture is not None:
+        ae_charts = ("waveform-chart", "spectrum-chart", "trend-chart")
+        pages["ae"] = (f"/ae?upload={capture['id']}", ae_charts, "^$")
     cookies = login_cookies(url)
     cold: dict[str, list[float]] = {k: [] for k in pages}
     warm: dict[str, list[float]] = {k: [] for k in pages}
@@ -306,6 +353,25 @@ def run(url: str, args: argparse.Namespace, tmp: Path) -> None:
                     p.close()
                 cold[name].append(ms)
                 how[f"cold {name}"] = b
+        # Baseline: the cold overview on the full bundle against the partial one, each from
+        # the same Playwright route, interleaved so both see the same load.
+        routed: dict[str, list[float]] = {"full": [], "partial": []}
+        full_js = full_plotly_bundle()
+        bundles: dict[str, bytes] = {}
+        if full_js is not None:
+            bundles = {"full": full_js, "partial": PARTIAL_BUNDLE.read_bytes()}
+        if bundles:
+            path, charts, allowed = pages["overview"]
+            for i in range(args.repeats):
+                for variant, body in bundles.items():
+                    p = Pages(pw, tmp / f"routed-{variant}-{i}", url, cookies, body)
+                    try:
+                        ms, how[f"cold overview {variant} bundle (routed)"] = p.drawn(
+                            path, charts, allowed
+                        )
+                    finally:
+                        p.close()
+                    routed[variant].append(ms)
         p = Pages(pw, tmp / "warm", url, cookies)
         for _ in range(3):  # V8 caches a script's code on its 2nd load, uses it from the 3rd
             for path, charts, allowed in pages.values():
@@ -318,47 +384,94 @@ def run(url: str, args: argparse.Namespace, tmp: Path) -> None:
         zooms = [
             p.zoom("trace-chart", lo, lo + 30) for lo in (600.0, 1200.0, 1800.0, 2400.0, 3000.0)
         ]
-        p.drawn(*pages["ae"])
-        ae_ms = 1e3 * args.ae_samples / 1e6  # the capture's length in ms at 1 MHz
-        ae_zooms = [
-            p.zoom("waveform-chart", f * ae_ms, f * ae_ms + 20) for f in (0.1, 0.3, 0.5, 0.7, 0.9)
-        ]
+        ae_zooms: list[float] = []
+        if "ae" in pages:
+            p.drawn(*pages["ae"])
+            ae_ms = 1e3 * args.ae_samples / 1e6  # the capture's length in ms at 1 MHz
+            ae_zooms = [
+                p.zoom("waveform-chart", f * ae_ms, f * ae_ms + 20)
+                for f in (0.1, 0.3, 0.5, 0.7, 0.9)
+            ]
         p.close()
     med = statistics.median
+    print(load())
     for k, b in how.items():
         print(f"{k:14s} {describe(b)}")
+    if routed["full"]:
+        print(
+            f"baseline: cold overview, bundle from a Playwright route: full "
+            f"{len(bundles['full']) / 1e6:.1f} MB {[round(x) for x in routed['full']]} ms"
+            f" (median {med(routed['full']):.0f}), partial {len(bundles['partial']) / 1e6:.1f} MB"
+            f" {[round(x) for x in routed['partial']]} ms (median {med(routed['partial']):.0f})"
+        )
+    else:
+        print("baseline: no full bundle to compare (the plotly package is not installed)")
+    zoom_fetch(client, trace["id"])
     # The axis view's figure is the slower of the 1-hour trace and the demo trace.
     axis_warm = max(med(warm["axis"]), med(warm["axis_demo"]))
-    for label, ms in (("COLD", cold), ("WARM", warm)):
+    for label, runs in (("COLD", cold), ("WARM", warm)):
         print(
-            f"{label}: overview {[round(x) for x in ms['overview']]} ms; axis view 1 h trace "
-            f"{[round(x) for x in ms['axis']]} ms, demo trace {[round(x) for x in ms['axis_demo']]}"
-            f" ms; AE view of the big capture {[round(x) for x in ms['ae']]} ms"
+            f"{label}: overview {[round(x) for x in runs['overview']]} ms; axis view 1 h trace "
+            f"{[round(x) for x in runs['axis']]} ms, demo trace "
+            f"{[round(x) for x in runs['axis_demo']]} ms; AE view of the big capture "
+            f"{[round(x) for x in runs.get('ae', [])]} ms"
         )
     print(
         f"zoom re-fetch: 1 h trace {[round(z) for z in zooms]} ms, "
         f"AE waveform {[round(z) for z in ae_zooms]} ms"
     )
-    print(
-        "(the first cold AE view is the first after processing: it computes the filter and"
-        " the spectrum the later views take from the server's cache)"
+    if "ae" in pages:
+        print(
+            "(the first cold AE view is the first after processing: it computes the filter and"
+            " the spectrum the later views take from the server's cache)"
+        )
+    ae_cold = f" ae_view_ms={med(cold['ae']):.0f}" if "ae" in pages else ""
+    ae_warm = (
+        f" ae_view_ms={med(warm['ae']):.0f} ae_zoom_refetch_ms={med(ae_zooms):.0f}"
+        if "ae" in pages
+        else ""
     )
     print(
         f"COLD overview_ms={med(cold['overview']):.0f} "
-        f"axis_view_ms={max(med(cold['axis']), med(cold['axis_demo'])):.0f} "
-        f"ae_view_ms={med(cold['ae']):.0f}"
+        f"axis_view_ms={max(med(cold['axis']), med(cold['axis_demo'])):.0f}{ae_cold}"
     )
-    print(
-        f"WARM overview_ms={med(warm['overview']):.0f} axis_view_ms={axis_warm:.0f} "
-        f"ae_view_ms={med(warm['ae']):.0f} ae_zoom_refetch_ms={med(ae_zooms):.0f}"
-    )
-    result = {"overview": med(warm["overview"]), "axis": axis_warm, "zoom": med(zooms)}
+    print(f"WARM overview_ms={med(warm['overview']):.0f} axis_view_ms={axis_warm:.0f}{ae_warm}")
+    axis_cold = max(med(cold["axis"]), med(cold["axis_demo"]))
+    result = {"overview": med(cold["overview"]), "axis": axis_cold, "zoom": med(zooms)}
     missed = [f"{k} {v:.0f} > {TARGETS[k]:.0f} ms" for k, v in result.items() if v > TARGETS[k]]
+    print(load())
     print(
         f"RESULT overview_ms={result['overview']:.0f} axis_view_ms={result['axis']:.0f} "
         f"zoom_refetch_ms={result['zoom']:.0f}"
     )
-    print("targets met (warm)" if not missed else f"targets MISSED (warm): {', '.join(missed)}")
+    print("targets met (cold)" if not missed else f"targets MISSED (cold): {', '.join(missed)}")
+
+
+def zoom_fetch(client: httpx.Client, upload_id: int, repeats: int = 5) -> None:
+    """Baseline for the compression: a zoom window's trace fetch (as the axis view asks for
+    it) gzipped and not, medians of wall time and bytes on the wire."""
+    params = {"max_points": 2000, "t_min": 1200.0, "t_max": 1230.0}
+    out = {}
+    for encoding in ("gzip", "identity"):
+        times, sizes = [], []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            with client.stream(
+                "GET",
+                f"/api/v1/uploads/{upload_id}/trace",
+                params=params,
+                headers={"Accept-Encoding": encoding},
+            ) as r:
+                wire = b"".join(r.iter_raw())
+            times.append((time.perf_counter() - t0) * 1e3)
+            sizes.append(len(wire))
+            body = gzip.decompress(wire) if r.headers.get("content-encoding") == "gzip" else wire
+        out[encoding] = (statistics.median(times), statistics.median(sizes), len(body))
+    (gz_ms, gz_bytes, raw_bytes), (id_ms, id_bytes, _) = out["gzip"], out["identity"]
+    print(
+        f"baseline: zoom-window trace fetch gzip {gz_ms:.1f} ms {gz_bytes / 1e3:.0f} kB on "
+        f"the wire, identity {id_ms:.1f} ms {id_bytes / 1e3:.0f} kB (JSON {raw_bytes / 1e3:.0f} kB)"
+    )
 
 
 def login_cookies(url: str) -> list[Any]:

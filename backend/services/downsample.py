@@ -1,10 +1,11 @@
 """Min/max-preserving downsampling for display.
 
-A long signal is cut into ``max_points // 2`` buckets of equal sample count (the last one
-takes the few samples left over); each bucket
-contributes its minimum and its maximum, in time order. Every peak and every dip of the
-original survives, so a zoomed-out chart looks like the full signal (what a plain
-decimation would lose), and the output never exceeds ``max_points`` samples.
+A long signal is cut into ``max_points // 2`` buckets whose sample counts differ by at most
+one (the samples left over are spread over the first buckets, not heaped on the last: a
+last bucket of hundreds of samples drew as one long straight segment at the chart's right
+edge); each bucket contributes its minimum and its maximum, in time order. Every peak and
+every dip of the original survives, so a zoomed-out chart looks like the full signal (what
+a plain decimation would lose), and the output never exceeds ``max_points`` samples.
 """
 
 from __future__ import annotations
@@ -44,21 +45,19 @@ def minmax_indices(y: FloatArray, max_points: int) -> npt.NDArray[np.int64]:
     if n <= max_points:
         return np.arange(n, dtype=np.int64)
     buckets = max_points // 2
-    # Equal buckets of w samples as a strided view (no copy: a 50 MB record stays 50 MB);
-    # the last bucket also takes the < buckets samples left over.
-    w = n // buckets
-    main = y[: buckets * w].reshape(buckets, w)
-    starts = np.arange(buckets, dtype=np.int64) * w
-    i_min = starts + np.argmin(main, axis=1)
-    i_max = starts + np.argmax(main, axis=1)
-    if buckets * w < n:
-        tail = y[buckets * w :]
-        j_min, j_max = buckets * w + int(np.argmin(tail)), buckets * w + int(np.argmax(tail))
-        if y[j_min] < y[i_min[-1]]:
-            i_min[-1] = j_min
-        if y[j_max] > y[i_max[-1]]:
-            i_max[-1] = j_max
-    keep = np.sort(np.concatenate([i_min, i_max]))
+    # n = buckets * w + r: the first r buckets hold w + 1 samples, the others w; each part
+    # is a strided view (no copy: a 50 MB record stays 50 MB).
+    w, r = divmod(n, buckets)
+    i_min: list[npt.NDArray[np.int64]] = []
+    i_max: list[npt.NDArray[np.int64]] = []
+    for first, width, count in ((0, w + 1, r), (r * (w + 1), w, buckets - r)):
+        if count == 0:
+            continue
+        part = y[first : first + count * width].reshape(count, width)
+        starts = first + np.arange(count, dtype=np.int64) * width
+        i_min.append(starts + np.argmin(part, axis=1))
+        i_max.append(starts + np.argmax(part, axis=1))
+    keep = np.sort(np.concatenate(i_min + i_max))
     return keep[np.concatenate([[True], np.diff(keep) > 0])]  # a flat bucket: one sample
 
 

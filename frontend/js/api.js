@@ -22,12 +22,20 @@ function query(params) {
 }
 
 // Browser sessions: the CSRF token from /auth/login or /auth/me goes on every state-changing
-// request. A 401 anywhere asks the app (an event) to show the login form.
+// request. A 401 anywhere asks the app (an event) to show the login form; a 403 for too small
+// a role ("this needs the engineer role; you are viewer") asks it to offer the login link.
 let csrfToken = null;
 const LOGIN_REQUIRED = "axiswatch:login-required";
+const ROLE_REQUIRED = "axiswatch:role-required";
+// The server's role refusals (backend/api/auth.py) end "; you are <role>"; CSRF ones do not.
+const ROLE_REFUSAL = /\brole\b.*; you are \w+/;
 
 function unauthorized(detail) {
   window.dispatchEvent(new CustomEvent(LOGIN_REQUIRED, { detail }));
+}
+
+function refused(status, detail) {
+  if (status === 403 && ROLE_REFUSAL.test(detail)) window.dispatchEvent(new CustomEvent(ROLE_REQUIRED, { detail }));
 }
 
 async function request(method, path, body) {
@@ -47,6 +55,7 @@ async function request(method, path, body) {
   if (!response.ok) {
     const detail = typeof data.detail === "string" ? data.detail : `${response.status} ${response.statusText}`;
     if (response.status === 401 && !path.startsWith("/auth/")) unauthorized(detail);
+    refused(response.status, detail);
     throw new ApiError(response.status, detail, data.field ?? null);
   }
   return data;
@@ -80,6 +89,7 @@ async function postFile(path, file) {
   if (!response.ok) {
     const detail = typeof data.detail === "string" ? data.detail : `${response.status} ${response.statusText}`;
     if (response.status === 401) unauthorized(detail);
+    refused(response.status, detail);
     throw new ApiError(response.status, detail, data.field ?? null);
   }
   return data;
@@ -101,6 +111,7 @@ function uploadFile(formData, onProgress) {
     });
     xhr.addEventListener("load", () => {
       if (xhr.status === 401) unauthorized(xhr.response?.detail || "log in to upload");
+      if (typeof xhr.response?.detail === "string") refused(xhr.status, xhr.response.detail);
       resolve({ status: xhr.status, body: xhr.response || {} });
     });
     xhr.addEventListener("error", () => resolve({ status: 0, body: { detail: "network error: the upload did not reach the server" } }));
@@ -137,6 +148,9 @@ async function uploadHead(id, bytes = 65536) {
 
 export const api = {
   LOGIN_REQUIRED,
+  ROLE_REQUIRED,
+  /** Open: {users_exist, local_viewer, first_user_command (while no user exists)}. */
+  authStatus: () => get("/auth/status"),
   /** Who is calling; keeps the session's CSRF token. 404: this server has no logins. */
   me: async () => {
     const who = await get("/auth/me");
@@ -208,8 +222,12 @@ export const urls = {
   uploadContent: (id) => `${BASE}/uploads/${id}/content`,
   uploadEdit: (id) => `#/uploads?edit=${id}`,
   viser: "/viser/",
-  plotly: "/vendor/plotly.min.js",
+  // The content-hashed bundle index.html preloads (backend/api/routes/frontend.py names it).
+  plotly: document.getElementById("plotly-bundle")?.getAttribute("href") ?? "/static/vendor/plotly-axiswatch.min.js",
   docs: "/docs",
+  redoc: "/redoc",
+  /** The login page; `next` (a "#/..." hash) is where it returns after logging in. */
+  login: (next) => (next && next.startsWith("#/") && !next.startsWith("#/login") ? `#/login?next=${enc(next)}` : "#/login"),
   axisView: (machine, axis, uploadId) => `#/axis/${enc(machine)}/${enc(axis)}${uploadId ? `?upload=${uploadId}` : ""}`,
   paramsView: (machine, axis, uploadId) => `#/params/${enc(machine)}/${enc(axis)}${uploadId ? `?upload=${uploadId}` : ""}`,
   aeView: (uploadId, record, x0Mm) => `#/ae?upload=${uploadId}${record ? `&record=${record}` : ""}${x0Mm !== undefined && x0Mm !== null && x0Mm !== "" ? `&x0_mm=${enc(x0Mm)}` : ""}`,

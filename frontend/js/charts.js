@@ -1,5 +1,6 @@
 // Chart builders: pure functions from API JSON to Plotly {data, layout} specs.
 // The API speaks SI; charts show shop-floor units, and every axis says which.
+import { kindLabel, unitLabel } from "./format.js";
 
 const DISPLAY = {
   m: { scale: 1e3, unit: "mm" },
@@ -23,6 +24,11 @@ const baseLayout = (extra = {}) => ({
   hovermode: "x unified",
   ...extra,
 });
+/**
+ * A stacked panel's y title at 12 px: "residual (A)" in one line; a longer one (over ~18
+ * characters, ~130 px) with its unit on a second line, as a panel is only ~150 px tall.
+ */
+const axisTitle = (what, unit) => ({ text: `${what}${`${what} (${unit})`.length > 18 ? "<br>" : " "}(${unit})`, font: { size: 12 } });
 const empty = (text) => [{ text, showarrow: false, xref: "paper", yref: "paper", x: 0.5, y: 0.5 }];
 
 /** Uploads over time, one row per machine/axis, marker area ~ file size. */
@@ -35,7 +41,7 @@ export function uploadsTimeline(uploads) {
   const data = [...groups.entries()].map(([kind, items]) => ({
     type: "scatter",
     mode: "markers",
-    name: kind,
+    name: kindLabel(kind),
     x: items.map((u) => u.recorded_at || u.received_at),
     y: items.map((u) => `${u.machine} ${u.axis ?? "–"}`),
     text: items.map((u) => `${u.original_filename}${u.is_demo ? " (demo data)" : ""}`),
@@ -50,8 +56,9 @@ export function uploadsTimeline(uploads) {
     xaxis: { type: "date", title: { text: "recorded (or received) at" } },
     yaxis: { type: "category", automargin: true, title: { text: "machine, axis" } },
     legend: { orientation: "h", y: -0.25 },
-    annotations: data.length ? [] : empty("no uploads yet"),
+    annotations: data.length ? [] : empty("no uploads yet: upload a trace or an AE capture on the Uploads page"),
   };
+  if (!data.length) { layout.xaxis = { visible: false }; layout.yaxis = { visible: false }; } // no made-up dates
   return { data, layout };
 }
 
@@ -88,7 +95,9 @@ export function traceOverlay(trace) {
         meta: { signal: s.id, unit: d.unit },
       });
     }
-    layout[i === 0 ? "yaxis" : `yaxis${i + 1}`] = { title: { text: `${g.title} (${[...units].join(", ")})` } };
+    // Two lines, small: a stacked panel is ~150 px tall, "current / torque (%, A, N·m)" in
+    // one line is longer and ran into the next panel's title.
+    layout[i === 0 ? "yaxis" : `yaxis${i + 1}`] = { title: axisTitle(g.title, [...units].map(unitLabel).join(", ")) };
     layout[i === 0 ? "xaxis" : `xaxis${i + 1}`] = {
       matches: i === 0 ? undefined : "x",
       title: i === groups.length - 1 ? { text: "time (s)" } : undefined,
@@ -159,8 +168,8 @@ export function comparisonOverlay(cmp, previous = null) {
         x: p.t, y: scaled(p.v, r.scale), xaxis: `x${ax(bottom)}`, yaxis: `y${ax(bottom)}`, line: { dash: "dot" },
       });
     }
-    layout[`yaxis${ax(top)}`] = { title: { text: `${COMPARISON_LABEL[name] || name} (${d.unit})` } };
-    layout[`yaxis${ax(bottom)}`] = { title: { text: `residual (${r.unit})` } };
+    layout[`yaxis${ax(top)}`] = { title: axisTitle(COMPARISON_LABEL[name] || name, d.unit) };
+    layout[`yaxis${ax(bottom)}`] = { title: axisTitle("residual", r.unit) };
     layout[`xaxis${ax(top)}`] = { matches: top === 1 ? undefined : "x" };
     layout[`xaxis${ax(bottom)}`] = { matches: "x", title: bottom === rows ? { text: "time (s)" } : undefined };
   });
@@ -170,26 +179,52 @@ export function comparisonOverlay(cmp, previous = null) {
 
 const fmt = (v) => (Math.abs(v) >= 100 ? v.toFixed(0) : v.toPrecision(3));
 
+/**
+ * The points of a parameter's history: each set holding `name`, at the time its trace was
+ * recorded (the drift belongs to the machine's time, not to when the job ran); sets without
+ * a recorded trace (saved by a user, or a trace of unknown time) apart, at their save time.
+ */
+export function historyPoints(params, name) {
+  const sets = params.sets.filter((s) => s.values && name in s.values);
+  return { recorded: sets.filter((s) => s.recorded_at), other: sets.filter((s) => !s.recorded_at) };
+}
+
 /** A parameter's history over calibrations (GET /axes/.../parameters) with its 95 % interval. */
 export function parameterHistory(params, name) {
-  const sets = params.sets.filter((s) => s.values && name in s.values);
+  const { recorded, other } = historyPoints(params, name);
   const unit = params.preset[name]?.unit || "";
-  const ci = sets.map((s) => s.ci95?.[name]);
-  const data = [{
-    type: "scatter", mode: "lines+markers", name: `${name} (${unit})`,
-    x: sets.map((s) => s.created_at), y: sets.map((s) => s.values[name]),
-    text: sets.map((s) => `${s.name} (${s.source})`),
-    error_y: ci.some((c) => c !== undefined && c !== null)
-      ? { type: "data", symmetric: false, array: sets.map((s, i) => (Array.isArray(ci[i]) ? ci[i][1] - s.values[name] : 0)),
-        arrayminus: sets.map((s, i) => (Array.isArray(ci[i]) ? s.values[name] - ci[i][0] : 0)) }
-      : undefined,
-  }];
+  const label = `${name} (${unitLabel(unit)})`;
+  const errorBars = (sets) => {
+    const ci = sets.map((s) => s.ci95?.[name]);
+    if (!ci.some((c) => Array.isArray(c))) return undefined;
+    return { type: "data", symmetric: false, array: sets.map((s, i) => (Array.isArray(ci[i]) ? ci[i][1] - s.values[name] : 0)),
+      arrayminus: sets.map((s, i) => (Array.isArray(ci[i]) ? s.values[name] - ci[i][0] : 0)) };
+  };
+  const data = [];
+  if (recorded.length) {
+    data.push({
+      type: "scatter", mode: "lines+markers", name: `${label}, at the trace's recording time`,
+      x: recorded.map((s) => s.recorded_at), y: recorded.map((s) => s.values[name]),
+      text: recorded.map((s) => `${s.name} (${s.source}, upload #${s.upload_id})`), error_y: errorBars(recorded),
+    });
+  }
+  if (other.length) {
+    data.push({
+      type: "scatter", mode: "markers", name: `${label}, saved set without a trace (at its save time)`,
+      x: other.map((s) => s.created_at), y: other.map((s) => s.values[name]), marker: { symbol: "square-open", size: 9 },
+      text: other.map((s) => `${s.name} (${s.source})`), error_y: errorBars(other),
+    });
+  }
   const preset = params.preset[name]?.value;
+  if (!data.length) {
+    // No points: no date axis spanning a made-up year, only the message.
+    return { data, layout: baseLayout({ xaxis: { visible: false }, yaxis: { visible: false }, annotations: empty(`no parameter set holds ${name} yet`) }) };
+  }
   const layout = baseLayout({
-    xaxis: { type: "date", title: { text: "calibrated at" } },
-    yaxis: { title: { text: `${name} (${unit})` } },
+    hovermode: "closest",
+    xaxis: { type: "date", title: { text: "trace recorded at" } },
+    yaxis: { title: { text: label } },
     shapes: preset === undefined ? [] : [{ type: "line", xref: "paper", x0: 0, x1: 1, y0: preset, y1: preset, line: { dash: "dash", color: "#68737d" } }],
-    annotations: sets.length ? [] : empty("no calibrated parameter sets yet"),
   });
   return { data, layout };
 }
@@ -217,9 +252,9 @@ export function simulationChart(sim, previous = null) {
   add(iq, "i_q", 3);
   const layout = baseLayout({
     grid: { rows: 3, columns: 1, pattern: "independent" }, height: 560,
-    yaxis: { title: { text: `position (${posKey})` } },
-    yaxis2: { title: { text: err ? `following error (${unitOf(err)})` : "following error" } },
-    yaxis3: { title: { text: "i_q (A)" } },
+    yaxis: { title: axisTitle("position", posKey) },
+    yaxis2: { title: err ? axisTitle("following error", unitOf(err)) : { text: "following error" } },
+    yaxis3: { title: axisTitle("i_q", "A") },
     xaxis2: { matches: "x" }, xaxis3: { matches: "x", title: { text: "time (s)" } },
   });
   return { data, layout };
@@ -253,10 +288,12 @@ export function spectrumChart(sp) {
       width: sp.bands.map((b) => (b.f_hi_hz - b.f_lo_hz) / 1e3),
     });
   }
+  // The right axis carries log tick labels ("10µ") and its title: room for both, and
+  // automargin grows it further when the labels are wider.
   return { data, layout: baseLayout({
-    hovermode: "closest",
-    xaxis: { title: { text: "frequency (kHz)" } }, yaxis: { title: { text: "amplitude (V)" } },
-    yaxis2: { title: { text: "band energy (V² s)" }, overlaying: "y", side: "right", type: "log" },
+    hovermode: "closest", margin: { l: 70, r: 80, t: 30, b: 45 },
+    xaxis: { title: { text: "frequency (kHz)" } }, yaxis: { title: { text: "amplitude (V)" }, automargin: true },
+    yaxis2: { title: { text: "band energy (V² s)" }, overlaying: "y", side: "right", type: "log", automargin: true, exponentformat: "power" },
   }) };
 }
 
@@ -285,9 +322,13 @@ export function trendChart(trend, feature = "rms", unit = "V") {
   for (const [k, v] of Object.entries(trend.thresholds || {})) {
     if (v !== null && v !== undefined) hline(v, colours[k] || "#68737d", "dash", `${k} baseline`);
   }
-  if (!pts.length) annotations.push(...empty("no trend points yet"));
-  else if (trend.baseline?.value == null) annotations.push({ xref: "paper", yref: "paper", x: 0.5, y: 1.02, yanchor: "bottom", showarrow: false, text: "no baseline established yet: no x2 / x3 / x5 bands" });
-  return { data, layout: baseLayout({ hovermode: "closest", shapes, annotations, xaxis: { type: "date", title: { text: "time" } }, yaxis: { title: { text: `${feature} (${unit})` } } }) };
+  if (!pts.length) annotations.push(...empty("no trend points yet: upload AE captures of this axis at the baseline feed"));
+  else if (pts.length === 1) annotations.push({ xref: "paper", yref: "paper", x: 0.5, y: 0.9, showarrow: false, text: "one capture so far: a trend needs captures at several times" });
+  if (pts.length && trend.baseline?.value == null) annotations.push({ xref: "paper", yref: "paper", x: 0.5, y: 1.02, yanchor: "bottom", showarrow: false, text: "no baseline established yet: no x2 / x3 / x5 bands" });
+  // One point: a month either side, not an axis of milliseconds around it.
+  const t0 = pts.length === 1 ? Date.parse(pts[0].time) : null;
+  const range = t0 === null || Number.isNaN(t0) ? undefined : [new Date(t0 - 30 * 864e5).toISOString(), new Date(t0 + 30 * 864e5).toISOString()];
+  return { data, layout: baseLayout({ hovermode: "closest", shapes, annotations, xaxis: { type: "date", title: { text: "time" }, range }, yaxis: { title: { text: `${feature} (${unitLabel(unit)})` } } }) };
 }
 
 const CLASS_COLOURS = { smooth: "#1a7f37", normal: "#2da44e", elevated: "#d4a72c", high_wear: "#b42318" };

@@ -25,14 +25,24 @@ export function formatBytes(n) {
   return `${n.toFixed(i ? 1 : 0)} ${units[i]}`;
 }
 
-/** A number with a sensible precision, "–" for missing values. */
+/** A number with a sensible precision, "–" for missing values; very large or small ones
+ * as "3.22 × 10⁻⁸" (what an engineer writes), never "3.22e-8". */
 export function num(v, digits = 4) {
   if (v === null || v === undefined || Number.isNaN(v)) return "–";
   if (typeof v !== "number") return String(v);
   if (v === 0) return "0";
   const a = Math.abs(v);
-  if (a >= 1e5 || a < 1e-3) return v.toExponential(digits - 1);
+  if (a >= 1e5 || a < 1e-3) return scientific(v, digits);
   return Number(v.toPrecision(digits)).toString();
+}
+
+const SUPERSCRIPT = { "-": "⁻", 0: "⁰", 1: "¹", 2: "²", 3: "³", 4: "⁴", 5: "⁵", 6: "⁶", 7: "⁷", 8: "⁸", 9: "⁹" };
+
+/** "3.224 × 10⁻⁸": mantissa at `digits` significant digits (trailing zeros dropped). */
+export function scientific(v, digits = 4) {
+  const [m, e] = v.toExponential(digits - 1).split("e");
+  const exp = String(Number(e)).replace(/./g, (c) => SUPERSCRIPT[c]);
+  return `${Number(m)} × 10${exp}`;
 }
 
 export const when = (iso) => (iso ? new Date(iso).toLocaleString() : "–");
@@ -40,6 +50,11 @@ export const when = (iso) => (iso ? new Date(iso).toLocaleString() : "–");
 /** "No data yet" / "not available" box: the honest empty state, never made-up data. */
 export function notice(text, kind = "muted") {
   return el("p", { class: `notice ${kind}`, role: kind === "error" ? "alert" : "status" }, text);
+}
+
+/** An empty state with the next step as a link: "No X yet: <a>do Y</a> to see it." */
+export function todo(text, href, linkText, rest = "") {
+  return el("p", { class: "notice muted", role: "status" }, text, " ", el("a", { href }, linkText), rest);
 }
 
 export function errorNotice(e, what) {
@@ -71,8 +86,19 @@ export function field(labelText, control, hint) {
   return el("label", { class: "field" }, el("span", {}, labelText), control, hint ? el("small", { class: "muted" }, hint) : null);
 }
 
+/** A drop-down; its title is the chosen option's whole text (CSS may cut it with an ellipsis). */
 export function select(options, value, attrs = {}) {
-  return el("select", attrs, options.map(([v, text]) => el("option", { value: v, selected: String(v) === String(value) }, text)));
+  const node = el("select", attrs, options.map(([v, text]) => el("option", { value: v, selected: String(v) === String(value) }, text)));
+  return entitled(node);
+}
+
+/** Keep a drop-down's title the chosen option's text, also when its options are replaced. */
+export function entitled(node) {
+  const entitle = () => { node.title = node.selectedOptions[0]?.textContent ?? ""; };
+  entitle();
+  node.addEventListener("change", entitle);
+  new MutationObserver(entitle).observe(node, { childList: true });
+  return node;
 }
 
 export function healthBadge(cls) {

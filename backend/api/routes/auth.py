@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import shlex
 from datetime import timedelta
 from typing import Any
 
@@ -16,6 +17,7 @@ from backend.api.deps import DatabaseDep, RowId, SettingsDep
 from backend.auth import credentials, passwords
 from backend.auth.roles import TOKEN_ROLES, USER_ROLES
 from backend.models import ApiToken, User, UserSession, utcnow
+from backend.settings import Settings
 
 router = APIRouter(tags=["auth"])
 GENERIC = "invalid username or password"
@@ -105,6 +107,39 @@ def me(request: Request) -> dict[str, Any]:
         "machines": list(principal.machines) if principal.machines else None,
         "csrf_token": principal.csrf,
     }
+
+
+class AuthStatusOut(BaseModel):
+    users_exist: bool = Field(description="at least one enabled user can log in")
+    local_viewer: bool = Field(description="requests from 127.0.0.1 read without a login")
+    first_user_command: str | None = Field(
+        None,
+        description="while no user exists: the command, run on the server, that creates the "
+        "first one (it asks for the password)",
+    )
+
+
+@router.get("/auth/status", response_model=AuthStatusOut)
+def auth_status(db: DatabaseDep, settings: SettingsDep) -> AuthStatusOut:
+    """What the login page needs before anyone has logged in (open, like the login itself)."""
+    with db.read() as session:
+        exists = session.scalar(select(User.id).where(User.disabled.is_(False)).limit(1))
+    return AuthStatusOut(
+        users_exist=exists is not None,
+        local_viewer=settings.local_viewer,
+        first_user_command=None if exists is not None else first_user_command(settings),
+    )
+
+
+def first_user_command(settings: Settings) -> str:
+    """``axiswatch user create`` (backend/commands/accounts.py) for this server's database:
+    its data dir, unless the database is elsewhere (AXISWATCH_DATABASE_URL, which the
+    command reads from the environment like the server)."""
+    words = ["axiswatch", "user", "create"]
+    if not settings.database_url:
+        words += ["--data-dir", str(settings.data_dir.resolve())]
+    words += ["--username", "admin", "--role", "admin"]
+    return shlex.join(words)
 
 
 class UserIn(BaseModel):

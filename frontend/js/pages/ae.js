@@ -3,7 +3,8 @@
 // factor's uncertainty budget and the "normal work" rule, AE along the screw.
 import { api, optional, urls } from "../api.js";
 import { aeAlongScrew, interp, spectrumChart, trendChart, waveformChart } from "../charts.js";
-import { el, errorNotice, field, healthBadge, notice, num, section, select, table } from "../dom.js";
+import { el, entitled, errorNotice, field, healthBadge, notice, num, section, select, table, todo } from "../dom.js";
+import { kindLabel, unitLabel } from "../format.js";
 import { chart } from "../plot.js";
 
 const AE_KINDS = ["tiepie", "mat", "tdms", "tradb", "pridb", "wav", "npy", "ae"];
@@ -12,13 +13,13 @@ const FEATURES = [["rms", "V"], ["energy", "V² s"], ["energy_eu", "eu"], ["max"
 
 export async function render(root, ctx) {
   const uploads = (await api.uploads({ limit: 500 })).filter(isAE);
-  if (!uploads.length) { root.append(notice("No AE captures uploaded yet.")); return; }
+  if (!uploads.length) { root.append(todo("No AE captures uploaded yet:", "#/uploads", "upload an AE capture", " (TiePie CSV, MATLAB .mat, NI TDMS, Vallen .tradb/.pridb, WAV or NumPy .npy) with its machine, axis, direction and feed.")); return; }
   const upload = uploads.find((u) => u.id === Number(ctx.query.upload)) || uploads[0];
   const record = Number(ctx.query.record) || 0;
   const x0Mm = ctx.query.x0_mm !== undefined && ctx.query.x0_mm !== "" && Number.isFinite(Number(ctx.query.x0_mm)) ? Number(ctx.query.x0_mm) : null;
-  const pick = select(uploads.map((u) => [u.id, `#${u.id} ${u.machine} ${u.axis ?? ""} ${u.direction ?? ""} ${u.feed_mm_min ?? "?"} mm/min — ${u.original_filename}`]), upload.id, { id: "ae-upload" });
+  const pick = select(uploads.map((u) => [u.id, `#${u.id} ${u.machine} ${u.axis ?? ""} ${u.direction ?? ""} ${u.feed_mm_min ?? "?"} mm/min — ${u.original_filename} (${kindLabel(u.kind)})`]), upload.id, { id: "ae-upload" });
   pick.addEventListener("change", () => { window.location.hash = urls.aeView(pick.value); });
-  const recPick = el("select", { id: "ae-record" });
+  const recPick = entitled(el("select", { id: "ae-record" }));
   recPick.addEventListener("change", () => { window.location.hash = urls.aeView(upload.id, recPick.value, x0Input.value); });
   // Where the nut was when the record started (not in the file): makes positions absolute.
   const x0Input = el("input", { id: "ae-x0", type: "number", step: "any", value: x0Mm ?? "", placeholder: "unknown" });
@@ -57,7 +58,7 @@ export async function render(root, ctx) {
   }
 
   const drawTrend = async () => {
-    if (!upload.axis) { boxes.trend.replaceChildren(notice("This capture has no axis: no trend.")); return; }
+    if (!upload.axis) { boxes.trend.replaceChildren(todo("This capture names no axis, so it belongs to no trend:", "#/uploads", "set its axis in Uploads → edit", ".")); return; }
     try {
       const tr = await api.trends(upload.machine, upload.axis, { feature: trendFeature.value, direction: trendDir.value });
       await trend.draw(trendChart(tr, trendFeature.value, trendFeature.value === "rms" ? "V" : "V² s"));
@@ -72,7 +73,7 @@ export async function render(root, ctx) {
   const drawHealth = async () => {
     if (!upload.axis) return;
     const h = await optional(api.axisHealth(upload.machine, upload.axis)).catch(() => null);
-    if (!h) { boxes.health.replaceChildren(notice("Health class and exceedance probability: no data yet.")); return; }
+    if (!h) { boxes.health.replaceChildren(notice("Health class and exceedance probability: no data yet — they need a baseline from healthy captures of this axis at its feed and direction.")); return; }
     boxes.health.replaceChildren(...healthSummary(h));
   };
 
@@ -147,7 +148,7 @@ export function budgetTable(b, lf = {}) {
 
 function hitTable(rec) {
   const hits = rec?.hits || [];
-  if (!hits.length) return notice("No hits above the threshold in this record.");
+  if (!hits.length) return notice("No hits above the threshold in this record: a quiet record (try another record, or a capture of a worn run).");
   return table([
     { label: "#", value: (h) => hits.indexOf(h) + 1 },
     { label: "arrival (ms)", value: (h) => num(h.arrival_s * 1e3) }, { label: "amplitude (mV)", value: (h) => num(h.amplitude_v * 1e3) },
@@ -158,8 +159,8 @@ function hitTable(rec) {
 }
 
 function featureTable(rec, units) {
-  if (!rec) return notice("No records.");
-  return table([{ label: "feature", value: ([k]) => k }, { label: "value", value: ([k]) => num(rec[k]) }, { label: "unit", value: ([k, u]) => units?.[k] || u }],
+  if (!rec) return notice("This capture has no records: its features job may still run (see Uploads), or the file held no waveform.");
+  return table([{ label: "feature", value: ([k]) => k }, { label: "value", value: ([k]) => num(rec[k]) }, { label: "unit", value: ([k, u]) => unitLabel(units?.[k] || u) }],
     FEATURES.filter(([k]) => k in rec), { class: "metrics" });
 }
 

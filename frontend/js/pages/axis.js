@@ -4,8 +4,9 @@
 // refused last upload, or a missing reference model, is said at the top with the action
 // that fixes it.
 import { api, optional, urls } from "../api.js";
-import { comparisonOverlay, displayUnit, parameterHistory, traceOverlay } from "../charts.js";
-import { el, errorNotice, field, notice, num, section, select, table, when } from "../dom.js";
+import { comparisonOverlay, displayUnit, historyPoints, parameterHistory, traceOverlay } from "../charts.js";
+import { unitLabel } from "../format.js";
+import { el, errorNotice, field, notice, num, section, select, table, todo, when } from "../dom.js";
 import { chart } from "../plot.js";
 
 const LOOP = ["kv", "K_p_w", "K_i_w", "tau_max", "alpha_c", "f_lp", "ramp_rpm_s", "speed_feedforward", "torque_feedforward", "direct"];
@@ -15,7 +16,7 @@ export async function render(root, ctx) {
   const machines = await api.machines();
   const machine = machines.find((m) => m.name === ctx.path[0]) || machines[0];
   if (!machine) {
-    root.append(notice("No machines yet."));
+    root.append(todo("No machines yet:", "#/machines", "add a machine and its axes", " first."));
     return;
   }
   const axis = machine.axes.find((a) => a.name === ctx.path[1]) || machine.axes.find((a) => a.name === "Y1") || machine.axes[0];
@@ -68,15 +69,15 @@ export async function render(root, ctx) {
 
   const tasks = [];
   if (!uploadId) {
-    traceBox.replaceChildren(notice(`No trace of ${axis.name} uploaded yet.`));
-    cmpBox.replaceChildren(notice("No comparison without a trace."));
-    metricsBox.replaceChildren(notice("No metrics yet."));
+    traceBox.replaceChildren(todo(`No trace of ${axis.name} uploaded yet:`, "#/uploads", `upload a SINUMERIK or CSV trace of ${axis.name}`, " (a run with moves in both directions) to see demand and measured signals here."));
+    cmpBox.replaceChildren(notice("The model is compared with a trace: upload one of this axis first."));
+    metricsBox.replaceChildren(notice("Metrics (residuals, moves, stops, reversals) appear once a trace of this axis is compared with its model."));
   } else {
     tasks.push(drawTrace(uploadId, traceChart, traceBox));
   }
   if (uploadId && shown?.status === "failed") { // its processing failed: no comparison to fetch
-    cmpBox.replaceChildren(notice(`No comparison: processing upload #${uploadId} failed (see above).`));
-    metricsBox.replaceChildren(notice("No metrics yet."));
+    cmpBox.replaceChildren(notice(`No comparison: processing upload #${uploadId} failed — edit or re-map it (link above) and it is processed again.`));
+    metricsBox.replaceChildren(notice("Metrics appear once the trace is processed and compared."));
   } else if (uploadId) {
     tasks.push(drawComparison(uploadId, cmpChart, cmpBox, metricsBox, () => problems.append(noReferenceBanner(axis.name))));
   }
@@ -234,21 +235,45 @@ async function drawParameters(machine, axis, historyBox, loopBox) {
   const names = Object.keys(p);
   const fitted = [...new Set(params.sets.flatMap((s) => Object.keys(s.values || {})))];
   const initial = fitted.includes("F_c") ? "F_c" : fitted[0] || "F_c";
-  const pick = select(names.map((n) => [n, `${n} (${p[n].unit})`]), initial, { id: "history-parameter" });
+  const pick = select(names.map((n) => [n, `${n} (${unitLabel(p[n].unit)})`]), initial, { id: "history-parameter" });
   const ch = chart("history-chart", `${axis} parameter history`, { height: 280 });
-  pick.addEventListener("change", () => ch.draw(parameterHistory(params, pick.value)));
-  historyBox.replaceChildren(field("Parameter", pick), ch.node,
+  const empty = el("div", { id: "history-empty" });
+  const show = async (name) => {
+    const { recorded, other } = historyPoints(params, name);
+    const none = !recorded.length && !other.length;
+    ch.node.hidden = none;
+    empty.replaceChildren(none ? historyEmpty(axis, name, fitted, p[name]) : "");
+    if (!none) await ch.draw(parameterHistory(params, name));
+  };
+  pick.addEventListener("change", () => show(pick.value));
+  historyBox.replaceChildren(field("Parameter", pick), empty, ch.node,
     params.sets.length ? table([
       { label: "#", value: (s) => s.id }, { label: "name", value: (s) => s.name }, { label: "source", value: (s) => s.source },
       { label: "reference", value: (s) => (s.is_reference ? "yes" : "") }, { label: "from upload", value: (s) => s.upload_id ?? "–" },
+      { label: "trace recorded", value: (s) => when(s.recorded_at) },
       { label: "model", value: (s) => s.model_version }, { label: "created", value: (s) => when(s.created_at) },
-    ], params.sets, { class: "metrics", id: "parameter-sets" }) : notice("No calibrated or saved parameter sets yet: the preset is shown as the dashed line."));
-  await ch.draw(parameterHistory(params, initial));
+    ], params.sets, { class: "metrics", id: "parameter-sets" }) : null);
+  await show(initial);
+}
+
+/** The history's empty state: why there is no point, and what gives one. */
+function historyEmpty(axis, name, fitted, preset) {
+  const value = preset ? ` Its preset value is ${num(preset.value)} ${unitLabel(preset.unit)}.` : "";
+  if (fitted.length) {
+    return notice(`No parameter set holds ${name}: the calibrations of ${axis} fit ${fitted.join(", ")}. Pick one of those, or save a set with ${name} in the parameter editor.${value}`);
+  }
+  return el("p", { class: "notice muted", role: "status" }, `No calibration of ${axis} yet, so ${name} has no history.${value} `,
+    "Open a trace of a healthy run above and press “Calibrate (healthy reference)”; calibrations of later traces then show how the parameters drift, each at the time its trace was recorded. ",
+    el("a", { href: "#/uploads" }, "Upload a trace"), " if there is none.");
 }
 
 // -- Life: two named quantities, never merged (issue 15) ------------------------------------
 // Fatigue life (ISO 3408-5): L_h in operating hours at the recorded duty, and the share of it
 // used. Wear forecast: calendar time from now until the AE trend reaches the 5x class.
+
+/** What each life means, in the words the overview's legend and the axis view use. */
+export const FATIGUE_MEANS = "the operating hours that 90 % of such ballscrews reach at the recorded load before the first fatigue spalling (the L10 rating life); the share shown is what the recorded duty has used of it. Wear does not enter it.";
+export const WEAR_MEANS = "the calendar time until the nut's AE trend reaches 5x its healthy baseline (the \"high wear\" class), forecast from the AE captures: the date to plan the ballscrew inspection on. Wear usually ends a ballscrew long before fatigue does.";
 
 /** A share of the rating life in percent at its precision: "< 0.001 %" below that. */
 export function lifePercent(fraction) {
@@ -295,13 +320,21 @@ function dayBand(band) {
   return `${band[0] ? lifeDay(band[0]) : "open"} – ${band[1] ? lifeDay(band[1]) : "open"}`;
 }
 
+/** Years of running around the clock for a life in hours, from two years on ("≈ 1,530 years"). */
+function lifeYears(h) {
+  const years = h / (24 * 365.25);
+  return h === null || h === undefined || years < 2 ? "" : `≈ ${Number(years.toPrecision(3)).toLocaleString("en-US")} years at 24 h a day`;
+}
+
 /** The overview's fatigue-life cell: consumed share of L_h, and on what it rests. */
 export function fatigueSummary(f) {
   if (!f) return "–";
   if (f.status === "not_applicable") return el("span", { class: "muted", title: f.basis }, "n/a (no ballscrew)");
   if (f.status === "no_duty") return el("span", { class: "muted" }, "no duty yet: ", el("a", { href: "#/uploads" }, "upload a trace"));
-  const life = f.L_h === null ? "no load recorded" : `${lifePercent(f.consumed_fraction)} of L_h ${lifeHours(f.L_h)}`;
-  return el("span", { class: "life-fatigue", title: f.basis }, life, el("br"), el("span", { class: "muted small" }, `from ${plural(f.records, "duty record")}`));
+  const life = f.L_h === null ? "no load recorded" : `${lifePercent(f.consumed_fraction)} of L_h ${lifeHours(f.L_h)} used`;
+  const years = f.L_h === null ? "" : lifeYears(f.L_h);
+  return el("span", { class: "life-fatigue", title: f.basis }, life, years ? el("br") : null, years ? el("span", { class: "small" }, `(L_h ${years})`) : null,
+    el("br"), el("span", { class: "muted small" }, `from ${plural(f.records, "duty record")}`));
 }
 
 /** The overview's wear-forecast cell: RUL and the day of 5x, or overdue, and its basis. */
@@ -310,14 +343,14 @@ export function wearSummary(w) {
   const from = el("span", { class: "muted small" }, `from ${plural(w.captures, "AE capture")}`);
   const x = `${w.threshold}x`;
   if (w.status === "ahead") {
-    return el("span", { class: "life-wear", title: w.basis }, `RUL ${lifeHours(w.rul_h, { days: true })} (${hoursBand(w.rul_band_h)})`, el("br"),
+    return el("span", { class: "life-wear", title: w.basis }, `wear RUL ${lifeHours(w.rul_h, { days: true })} left (band ${hoursBand(w.rul_band_h)})`, el("br"),
       `${x} on ${lifeDay(w.crossing_date)}`, el("br"), from);
   }
   if (w.status === "overdue") {
     return el("span", { class: "life-wear", title: w.basis }, el("span", { class: "warn-text" }, `overdue: ${x} forecast for ${lifeDay(w.crossing_date)}`), el("br"), from);
   }
   if (w.status === "no_upward_trend") return el("span", { class: "muted", title: w.basis }, `no rise toward ${x}`, el("br"), from);
-  return el("span", { class: "muted", title: w.basis }, `needs 3 AE captures (has ${w.captures})`);
+  return el("span", { class: "muted", title: w.basis }, `needs 3 AE captures (has ${w.captures}): `, el("a", { href: "#/uploads" }, "upload captures"));
 }
 
 async function drawLife(machine, axis, box) {
@@ -343,7 +376,8 @@ function rows(pairs) {
 }
 
 function fatigueBlock(f, machine, axis) {
-  const box = el("div", { id: "life-fatigue", "data-status": f.status }, el("h3", {}, "Fatigue life (ISO 3408-5)"));
+  const box = el("div", { id: "life-fatigue", "data-status": f.status }, el("h3", {}, "Fatigue life (ISO 3408-5, L10 rating life)"),
+    el("p", { class: "means" }, `What it is: ${FATIGUE_MEANS}`));
   if (f.status === "not_applicable") {
     box.append(notice(`${axis.name} is a rotary axis: it has no ballscrew nut, so there is no ISO 3408-5 fatigue life to count.`));
     return box;
@@ -355,7 +389,7 @@ function fatigueBlock(f, machine, axis) {
   }
   box.append(basis(f.basis));
   const band = f.consumed_band && f.consumed_band[1] >= 1e-5 ? ` (band ${lifePercent(f.consumed_band[0])} – ${lifePercent(f.consumed_band[1])})` : "";
-  const lh = f.L_h === null ? "no load recorded: the traced moves carried no axial force" : `${lifeHours(f.L_h)} of operating at the recorded duty${f.L_h_band ? ` (band ${hoursBand(f.L_h_band)})` : ""}`;
+  const lh = f.L_h === null ? "no load recorded: the traced moves carried no axial force" : `${lifeHours(f.L_h)} of operating at the recorded duty${f.L_h_band ? ` (band ${hoursBand(f.L_h_band)})` : ""}${lifeYears(f.L_h) ? ` — ${lifeYears(f.L_h)}` : ""}`;
   box.append(rows([
     ["Life consumed", `${lifePercent(f.consumed_fraction)} of the rating life${band}`],
     ["Basic life L_h", lh],
@@ -376,12 +410,13 @@ function fatigueBlock(f, machine, axis) {
 }
 
 function wearBlock(w, axis) {
-  const box = el("div", { id: "life-wear", "data-status": w.status }, el("h3", {}, `Wear forecast (AE trend to ${w.threshold}x)`));
+  const box = el("div", { id: "life-wear", "data-status": w.status }, el("h3", {}, `Wear forecast (AE trend to ${w.threshold}x)`),
+    el("p", { class: "means" }, `What it is: ${WEAR_MEANS.replace("5x", `${w.threshold}x`)}`));
   const x = `${w.threshold}x`;
   if (w.status !== "too_few_captures") box.append(basis(w.basis));
   if (w.status === "ahead") {
     box.append(rows([
-      ["Remaining useful life", `${lifeHours(w.rul_h, { days: true })} from now (band ${hoursBand(w.rul_band_h)})`],
+      ["Remaining useful life (wear)", `${lifeHours(w.rul_h, { days: true })} from now (band ${hoursBand(w.rul_band_h)})`],
       [`${x} reached`, `on ${lifeDay(w.crossing_date)} (band ${dayBand(w.crossing_band)})`],
       ["Counted from", `now, ${when(w.now)}; last capture ${lifeDay(w.last_capture)}`],
     ]));

@@ -3,6 +3,7 @@
 // and remove axes, edit parameters and attach a SINUMERIK machine-data file.
 import { api } from "../api.js";
 import { demoBadge, el, errorNotice, field, notice, num, section, select } from "../dom.js";
+import { readExact, setExact, unitLabel } from "../format.js";
 
 const unitOf = (kind) => (kind === "rotary" ? "deg" : "mm");
 const canEdit = () => ["engineer", "admin"].includes(document.body.dataset.role);
@@ -22,7 +23,7 @@ export async function render(root) {
 
   const draw = (items) => {
     list.replaceChildren();
-    if (!items.length) { list.append(notice("No machines yet.")); return; }
+    if (!items.length) { list.append(notice(canEdit() ? "No machines yet: create one below with its axes (name, drive template, travel)." : "No machines yet: an engineer creates them here (log in as one).")); return; }
     for (const m of items) list.append(machineBlock(m));
   };
   const reload = async (note) => {
@@ -62,7 +63,7 @@ export async function render(root) {
     if (!names.length) return el("span", { class: "muted" }, a.preset ? `the preset's values` : a.drive ? "template defaults" : "–");
     const units = Object.fromEntries((templates[a.drive]?.parameters || []).map((p) => [p.name, p.unit]));
     return el("ul", { class: "plain small" }, names.map((n) => el("li", { "data-param": n },
-      `${n} = ${num(a.parameters[n], 6)} ${units[n] ?? ""} `, el("span", { class: "muted" }, `(${a.parameter_sources[n] ?? "?"})`))));
+      `${n} = ${num(a.parameters[n])} ${unitLabel(units[n] ?? "")} `, el("span", { class: "muted" }, `(${a.parameter_sources[n] ?? "?"})`))));
   }
 
   async function removeAxis(m, a) {
@@ -137,9 +138,10 @@ export async function render(root) {
     const known = t ? t.parameters : [];
     const extra = Object.keys(a.parameters).filter((n) => !known.some((p) => p.name === n)).sort();
     const paramRow = (n, unit, meaning, dflt) => {
-      const input = el("input", { type: "number", step: "any", value: a.parameters[n] ?? "", "aria-label": `${n} (${unit || "SI"})`, "data-field": `parameters.${n}` });
+      const input = el("input", { type: "number", step: "any", "aria-label": `${n} (${unit || "SI"})`, "data-field": `parameters.${n}` });
+      setExact(input, a.parameters[n]); // 4 significant digits shown, the exact value kept
       inputs[n] = input;
-      return el("tr", { "data-param": n }, el("th", { scope: "row" }, n), el("td", {}, input), el("td", {}, unit),
+      return el("tr", { "data-param": n }, el("th", { scope: "row" }, n), el("td", {}, input), el("td", {}, unitLabel(unit)),
         el("td", {}, dflt === null ? "–" : num(dflt, 6)), el("td", { class: "muted" }, a.parameter_sources[n] ?? (a.preset ? "preset" : "template default")),
         el("td", { class: "muted small" }, meaning));
     };
@@ -160,7 +162,7 @@ export async function render(root) {
       for (const [n, input] of Object.entries(inputs)) {
         const stored = a.parameters[n];
         if (input.value === "") { if (stored !== undefined) changed[n] = null; }
-        else if (Number(input.value) !== stored) changed[n] = Number(input.value);
+        else if (readExact(input) !== stored) changed[n] = readExact(input);
       }
       if (Object.keys(changed).length) out.parameters = changed;
       return out;

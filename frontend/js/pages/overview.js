@@ -3,9 +3,10 @@
 // plain sight, with its reason and where to fix it).
 import { api, optional, urls } from "../api.js";
 import { uploadsTimeline } from "../charts.js";
-import { demoBadge, el, formatBytes, healthBadge, num, section, when } from "../dom.js";
+import { demoBadge, el, formatBytes, healthBadge, notice, num, section, when } from "../dom.js";
 import { chart } from "../plot.js";
-import { fatigueSummary, wearSummary } from "./axis.js";
+import { kindLabel } from "../format.js";
+import { FATIGUE_MEANS, WEAR_MEANS, fatigueSummary, wearSummary } from "./axis.js";
 
 export async function render(root) {
   const machineList = el("div", { id: "machine-list" }, el("p", { class: "muted" }, "Loading…"));
@@ -29,7 +30,8 @@ export async function render(root) {
 async function renderMachines(root, machines, uploads, alarms, driveText) {
   root.replaceChildren();
   if (!machines.length) {
-    root.append(el("p", { class: "muted" }, "No machines yet. Start with --demo for the GEISS demo machine."));
+    root.append(notice("No machines yet: add one on the Machines page (its axes, drive template and travel), or start the server with --demo for the GEISS demo machine.", "muted"),
+      el("p", {}, el("a", { href: "#/machines" }, "Add a machine →")));
     return;
   }
   let healthMissing = false;
@@ -57,8 +59,10 @@ async function renderMachines(root, machines, uploads, alarms, driveText) {
         el("td", { class: "last-upload" }, lastUpload(m.name, a.name, last, newestRefusal(refusals, a.name, last))),
         el("td", {}, driveText(a)));
     });
+    const heads = ["Axis", "Kind", "Role", "Travel", "Health", "Load factor", "Active alarms", "Fatigue life (ISO 3408-5)", "Wear forecast (AE to 5x)", "Last upload", "Drive"];
+    const tips = { "Fatigue life (ISO 3408-5)": FATIGUE_MEANS, "Wear forecast (AE to 5x)": WEAR_MEANS };
     const table = el("table", { class: "axes", "data-machine": m.name },
-      el("thead", {}, el("tr", {}, ["Axis", "Kind", "Role", "Travel", "Health", "Load factor", "Active alarms", "Fatigue life (ISO 3408-5)", "Wear forecast (AE to 5x)", "Last upload", "Drive"].map((h) => el("th", { scope: "col" }, h)))),
+      el("thead", {}, el("tr", {}, heads.map((h) => el("th", { scope: "col", title: tips[h] }, h)))),
       el("tbody", {}, rows));
     const newest = uploads.find((u) => u.machine === m.name);
     const loose = newestRefusal(refusals, null, newest);
@@ -66,6 +70,7 @@ async function renderMachines(root, machines, uploads, alarms, driveText) {
       loose ? el("p", { class: "last-refused small" }, `Last upload to ${m.name} refused (${when(loose.at)}, ${loose.filename || "no file name"}): ${loose.message} — `, el("a", { href: "#/uploads" }, "upload page")) : null,
       el("div", { class: "scroll" }, table)));
   }
+  root.append(lifeLegend());
   if (healthMissing) root.append(el("p", { class: "notice muted", role: "status" }, "Health, life and RUL: no data yet for some axes (the health API answered 404)."));
 }
 
@@ -92,7 +97,7 @@ function renderUploads(table, uploads) {
   const body = table.querySelector("tbody");
   body.replaceChildren();
   if (!uploads.length) {
-    body.append(el("tr", {}, el("td", { colspan: 10, class: "muted" }, "No uploads yet.")));
+    body.append(el("tr", {}, el("td", { colspan: 10, class: "muted" }, "No uploads yet: ", el("a", { href: "#/uploads" }, "upload a SINUMERIK trace or an AE capture"), " of an axis to see it here.")));
     return;
   }
   for (const u of uploads) {
@@ -102,7 +107,18 @@ function renderUploads(table, uploads) {
     body.append(el("tr", { "data-upload": u.id },
       el("td", {}, el("a", { href: view, "aria-label": `open upload ${u.id}` }, u.id)), el("td", {}, when(u.received_at)),
       el("td", {}, u.machine), el("td", {}, u.axis ?? "–"), el("td", {}, u.direction ?? "–"),
-      el("td", {}, u.feed_mm_min ?? "–"), el("td", {}, u.kind), file,
+      el("td", {}, u.feed_mm_min ?? "–"), el("td", { title: u.kind }, kindLabel(u.kind)), file,
       el("td", {}, formatBytes(u.size_bytes)), el("td", { class: `status-${u.status}` }, u.status)));
   }
+}
+
+/** The two lives side by side in the table are different quantities: say what each means. */
+function lifeLegend() {
+  return el("dl", { class: "life-legend", id: "life-legend" },
+    el("dt", {}, "Fatigue life (ISO 3408-5, L10)"), el("dd", {}, capital(FATIGUE_MEANS)),
+    el("dt", {}, "Wear forecast (AE to 5x)"), el("dd", {}, capital(WEAR_MEANS)));
+}
+
+function capital(text) {
+  return `${text[0].toUpperCase()}${text.slice(1)}`;
 }

@@ -2,13 +2,14 @@
 // comparison or a simulation, see the overlay update, save and load named sets, diff two sets.
 import { api, optional, urls } from "../api.js";
 import { comparisonOverlay, simulationChart } from "../charts.js";
-import { el, errorNotice, field, notice, num, section, select } from "../dom.js";
+import { el, errorNotice, field, notice, num, section, select, todo } from "../dom.js";
 import { chart } from "../plot.js";
+import { readExact, setExact, unitLabel } from "../format.js";
 
 export async function render(root, ctx) {
   const machines = await api.machines();
   const machine = machines.find((m) => m.name === ctx.path[0]) || machines[0];
-  if (!machine) { root.append(notice("No machines yet.")); return; }
+  if (!machine) { root.append(todo("No machines yet:", "#/machines", "add a machine and its axes", " to edit their model parameters.")); return; }
   const axis = machine.axes.find((a) => a.name === ctx.path[1]) || machine.axes.find((a) => a.name === "Y1") || machine.axes[0];
   const [params, uploads] = await Promise.all([api.parameters(machine.name, axis.name), api.uploads({ machine: machine.name, axis: axis.name, limit: 200 })]);
   const traces = uploads.filter((u) => u.kind.includes("trace"));
@@ -23,7 +24,7 @@ export async function render(root, ctx) {
   axisPick.addEventListener("change", () => { window.location.hash = urls.paramsView(machine.name, axisPick.value); });
   const tracePick = select(traces.map((u) => [u.id, `#${u.id} ${u.original_filename}`]), uploadId, { id: "params-trace" });
   root.append(el("div", { class: "toolbar" }, el("h2", {}, `Parameters of ${machine.name} ${axis.name}`), field("Axis", axisPick),
-    traces.length ? field("Trace to compare against", tracePick) : notice("No trace of this axis yet: the comparison cannot be re-run, a simulation can.")));
+    traces.length ? field("Trace to compare against", tracePick) : todo("No trace of this axis yet: simulate below, or", "#/uploads", "upload a trace", " to re-run the comparison against it.")));
 
   // editor table
   // Start from the axis's reference set when there is one (the server compares against it).
@@ -32,10 +33,13 @@ export async function render(root, ctx) {
   const filter = el("input", { id: "params-filter", type: "search", placeholder: "R_s, friction, kv…" });
   const inputs = {};
   const rows = names.map((n) => {
-    const input = el("input", { type: "number", step: "any", id: `param-${n}`, "aria-label": `${n} (${preset[n].unit})`, value: preset[n].value ?? "" });
+    // Shown at 4 significant digits; the exact value is kept on the input and is what is
+    // saved and compared until the user types another number.
+    const input = el("input", { type: "number", step: "any", id: `param-${n}`, "aria-label": `${n} (${preset[n].unit})` });
+    setExact(input, preset[n].value);
     inputs[n] = input;
     input.addEventListener("input", () => mark(n));
-    return el("tr", { "data-param": n }, el("th", { scope: "row" }, el("label", { for: `param-${n}` }, n)), el("td", {}, input), el("td", {}, preset[n].unit), el("td", { class: "base" }, num(preset[n].value, 6)), el("td", { class: "muted" }, preset[n].description));
+    return el("tr", { "data-param": n }, el("th", { scope: "row" }, el("label", { for: `param-${n}` }, n)), el("td", {}, input), el("td", {}, unitLabel(preset[n].unit)), el("td", { class: "base" }, num(preset[n].value)), el("td", { class: "muted" }, preset[n].description));
   });
   const editor = el("table", { id: "param-table", class: "metrics" }, el("thead", {}, el("tr", {}, ["name", "value", "unit", "base value", "meaning"].map((h) => el("th", { scope: "col" }, h)))), el("tbody", {}, rows));
   // A saved set holds what was fitted or saved; every other parameter is the preset's, as
@@ -43,15 +47,17 @@ export async function render(root, ctx) {
   const baseValues = () => ({ ...sets[0].values, ...(sets.find((s) => String(s.id) === base.value)?.values || {}) });
   function mark(n) {
     const b = baseValues()[n];
-    const v = inputs[n].value === "" ? null : Number(inputs[n].value);
+    const v = readExact(inputs[n]);
     inputs[n].closest("tr").classList.toggle("changed", v !== null && b !== undefined && b !== null && Math.abs(v - b) > 1e-12 * Math.max(1, Math.abs(b)));
   }
   function load(setId) {
     const values = sets.find((s) => String(s.id) === String(setId))?.values || {};
     for (const n of names) {
       const v = values[n] ?? preset[n].value;
-      inputs[n].value = v ?? "";
-      inputs[n].closest("tr").querySelector(".base").textContent = num(v, 6);
+      setExact(inputs[n], v);
+      const cell = inputs[n].closest("tr").querySelector(".base");
+      cell.textContent = num(v);
+      cell.title = v === null || v === undefined ? "" : `exactly ${v}`;
       mark(n);
     }
   }
@@ -65,13 +71,13 @@ export async function render(root, ctx) {
     const b = baseValues();
     const out = {};
     for (const n of names) {
-      if (inputs[n].value === "") continue;
-      const v = Number(inputs[n].value);
+      const v = readExact(inputs[n]);
+      if (v === null) continue;
       if (b[n] === undefined || b[n] === null || Math.abs(v - b[n]) > 1e-12 * Math.max(1, Math.abs(b[n]))) out[n] = v;
     }
     return out;
   };
-  const values = () => Object.fromEntries(names.filter((n) => inputs[n].value !== "").map((n) => [n, Number(inputs[n].value)]));
+  const values = () => Object.fromEntries(names.filter((n) => inputs[n].value !== "").map((n) => [n, readExact(inputs[n])]));
 
   // actions
   const msg = el("div", { id: "params-message", "aria-live": "polite" });
@@ -81,9 +87,9 @@ export async function render(root, ctx) {
   let before = null;
   if (uploadId) {
     before = await optional(api.comparison(uploadId, 2000)).catch(() => null);
-    if (before) await cmpChart.draw(comparisonOverlay(before)); else cmpBox.replaceChildren(notice("No stored comparison for this trace yet."), cmpChart.node);
+    if (before) await cmpChart.draw(comparisonOverlay(before)); else cmpBox.replaceChildren(notice("No stored comparison for this trace yet (its comparison job may still be queued, see Uploads): press “Re-run comparison” to compute one now."), cmpChart.node);
   } else {
-    cmpBox.replaceChildren(notice("No trace to compare against."));
+    cmpBox.replaceChildren(todo("No trace to compare against:", "#/uploads", "upload a trace of this axis", ", or press “Simulate” to see the edited model move."));
   }
   let last = before;
   const rerun = el("button", { type: "button", id: "rerun", disabled: !uploadId, onclick: async () => {
@@ -182,7 +188,7 @@ function diffTable(a, b, preset) {
       const va = value(a, n);
       const vb = value(b, n);
       const both = typeof va === "number" && typeof vb === "number";
-      return el("tr", { "data-param": n }, el("td", {}, n), el("td", {}, preset[n]?.unit ?? ""), el("td", {}, num(va, 6)), el("td", {}, num(vb, 6)),
+      return el("tr", { "data-param": n }, el("td", {}, n), el("td", {}, unitLabel(preset[n]?.unit ?? "")), el("td", {}, num(va, 6)), el("td", {}, num(vb, 6)),
         el("td", {}, both ? num(vb - va, 4) : "–"), el("td", {}, both && va !== 0 ? `${num(100 * (vb - va) / Math.abs(va), 3)} %` : "–"));
     })));
 }

@@ -3,10 +3,11 @@
 // which axis, sampled how); the server's message for a refused file and the way out of it
 // (update the earlier upload); the processing queue; stored uploads with their full
 // metadata editable and a delete that says what goes; the refused uploads.
+import { jobLabel, kindLabel } from "../format.js";
 import { api, optional, urls } from "../api.js";
 import { ENGINEER_ONLY, PATCHABLE, canEdit, confirmDelete, editRow, patchFromSent } from "../upload_edit.js";
 import { mappingQueue } from "../upload_mapping.js";
-import { demoBadge, el, errorNotice, field, formatBytes, notice, section, select, when } from "../dom.js";
+import { demoBadge, el, entitled, errorNotice, field, formatBytes, notice, section, select, when } from "../dom.js";
 
 const ACTIVE = new Set(["queued", "processing"]);
 
@@ -62,7 +63,7 @@ export async function render(root, ctx) {
 /** The upload form's inputs, by form field name. */
 function metadataFields(machines, axesOf) {
   const machine = select(machines.map((m) => [m.name, m.name]), machines[0]?.name, { id: "up-machine", name: "machine" });
-  const axis = el("select", { id: "up-axis", name: "axis" });
+  const axis = entitled(el("select", { id: "up-axis", name: "axis" }));
   const fillAxes = () => axis.replaceChildren(el("option", { value: "" }, "(from the file)"), ...axesOf(machine.value).map((a) => el("option", { value: a }, a)));
   machine.addEventListener("change", fillAxes);
   fillAxes();
@@ -119,7 +120,7 @@ function uploadOne(file, meta, list, refresh) {
       const again = body.updated ? " — the same content had failed before: that upload was updated with these values and is processed again"
         : status === 200 ? " — the same content was stored before" : "";
       const parts = body.parts?.length ? ` — axes ${(body.axes || []).join(", ")} as uploads #${[body.id, ...body.parts].join(", #")}` : "";
-      text.replaceChildren(`stored as upload #${body.id} (${body.kind}, ${body.status})${parts}${again} `, el("a", { href: urls.uploadEdit(body.id) }, "edit"));
+      text.replaceChildren(`stored as upload #${body.id} (${kindLabel(body.kind)}, ${body.status})${parts}${again} `, el("a", { href: urls.uploadEdit(body.id) }, "edit"));
       refresh();
     } else if (status === 409 && body.upload_id) {
       item.classList.add("conflict");
@@ -168,18 +169,18 @@ const show = (v) => (v === null || v === undefined || v === "" ? "–" : String(
 
 function renderQueue(box, jobs) {
   if (jobs === null) { box.replaceChildren(notice("The job queue is not available on this server.")); return; }
-  if (!jobs.length) { box.replaceChildren(notice("No jobs yet.")); return; }
+  if (!jobs.length) { box.replaceChildren(notice("No jobs yet: each upload queues its processing (features, comparison) here.")); return; }
   box.replaceChildren(el("table", { class: "jobs" },
     el("thead", {}, el("tr", {}, ["Job", "Upload", "Kind", "Status", "Progress", "Message", "Attempts", "Created", "Finished"].map((h) => el("th", { scope: "col" }, h)))),
     el("tbody", {}, jobs.map((j) => el("tr", { "data-job": j.id },
-      el("td", {}, j.id), el("td", {}, j.upload_id ?? "–"), el("td", {}, j.kind), el("td", { class: `status-${j.status}` }, j.status),
+      el("td", {}, j.id), el("td", {}, j.upload_id ?? "–"), el("td", { title: j.kind }, jobLabel(j.kind)), el("td", { class: `status-${j.status}` }, j.status),
       el("td", {}, el("progress", { max: "1", value: String(j.status === "done" ? 1 : j.progress || 0), "aria-label": `job ${j.id} progress` })),
       el("td", {}, j.error ? el("span", { class: "error" }, j.error) : j.message || ""), el("td", {}, j.attempts),
       el("td", {}, when(j.created_at)), el("td", {}, when(j.finished_at)))))));
 }
 
 function renderUploads(box, uploads, page) {
-  if (!uploads.length) { box.replaceChildren(notice("No uploads yet.")); return; }
+  if (!uploads.length) { box.replaceChildren(notice("No uploads yet: drop a trace or an AE capture on the drop zone above.")); return; }
   box.replaceChildren(el("div", { class: "scroll" }, el("table", { id: "stored-uploads" },
     el("thead", {}, el("tr", {}, ["#", "Received", "Recorded", "Machine", "Axis", "Dir.", "Feed (mm/min)", "Kind", "File", "Size", "Status", "Label", ""].map((h) => el("th", { scope: "col" }, h)))),
     el("tbody", {}, uploads.map((u) => uploadRow(u, uploads, page))))));
@@ -200,7 +201,7 @@ function uploadRow(u, uploads, page) {
   actions.append(" ", el("button", gate({ type: "button", class: "small danger", "aria-label": `Delete upload ${u.id}`, onclick: () => confirmDelete(u, uploads, page) }), "delete"));
   return el("tr", { "data-upload": u.id },
     el("td", {}, u.id), el("td", {}, when(u.received_at)), el("td", {}, when(u.recorded_at)), el("td", {}, u.machine), el("td", {}, u.axis ?? "–"),
-    el("td", {}, u.direction ?? "–"), el("td", {}, u.feed_mm_min ?? "–"), el("td", {}, u.kind), file, el("td", {}, formatBytes(u.size_bytes)),
+    el("td", {}, u.direction ?? "–"), el("td", {}, u.feed_mm_min ?? "–"), el("td", { title: u.kind }, kindLabel(u.kind)), file, el("td", {}, formatBytes(u.size_bytes)),
     status, el("td", {}, u.label || ""), actions);
 }
 
