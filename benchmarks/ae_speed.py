@@ -11,11 +11,15 @@ in the same process, interleaved so machine load hits them alike:
 - ``vallenae_baseline``: the same filter, envelope and FFT, with vallenae's feature functions
   for RMS, energy, signal strength and per-hit amplitude, duration, rise time, counts.
 
-Prints medians and, last, ``RESULT xrt_full=<x> xrt_scipy_baseline=<x>
-xrt_vallenae_baseline=<x>`` (x real time = record duration / CPU time per record of this
-single-threaded process, i.e. on one core; wall-clock figures are printed beside them, and
-on a shared machine they also count the time other processes held the core).
-Then a 1,000-capture batch through ``compute_features`` with a progress line on stderr.
+Prints medians, how far ``full`` lies from ``scipy_baseline`` (the FFT filter is circular
+where ``sosfiltfilt`` pads: the record ends differ, see :mod:`sim_core.ae.features`), then a
+1,000-capture batch through :func:`sim_core.ae.features_batch` on every core with a progress
+line on stderr, and, last, ``RESULT xrt_full=<x> xrt_batch=<x> xrt_scipy_baseline=<x>
+xrt_vallenae_baseline=<x> cores=<n> load=<1-min load average>``. x real time: record
+duration / CPU time per record of this single-threaded process (one core) for the
+pipelines; for ``xrt_batch`` the batch's total record duration / its wall-clock time on all
+cores, which on a shared machine also counts the time other processes held the cores (the
+load average printed beside it says how many did).
 
 Run: ``.venv/bin/python benchmarks/ae_speed.py [--records 20] [--repeats 7] [--batch 1000]``
 """
@@ -23,6 +27,7 @@ Run: ``.venv/bin/python benchmarks/ae_speed.py [--records 20] [--repeats 7] [--b
 from __future__ import annotations
 
 import argparse
+import functools
 import itertools
 import os
 import statistics
@@ -164,7 +169,16 @@ def main() -> None:
     parser.add_argument("--records", type=int, default=20)
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--batch", type=int, default=1000)
+    parser.add_argument(
+        "--fftw-patient",
+        action="store_true",
+        help="plan the FFTs with FFTW_PATIENT first (minutes, once per wisdom file: set "
+        "AXISWATCH_FFTW_WISDOM to keep it apart from the default one)",
+    )
     args = parser.parse_args()
+    if args.fftw_patient:
+        spent = _fft.measure(ae.features.MEASURED_LENGTHS, patient=True)
+        print(f"FFTW_PATIENT planning {spent:.0f} s into {_fft.wisdom_path()}")
 
     records = make_records(args.records)
     t_plan = time.perf_counter()
@@ -219,22 +233,74 @@ def main() -> None:
         )
     print(f"full / scipy_baseline speed ratio {xrt['full'] / xrt['scipy_baseline']:.1f}")
 
+    print_agreement(records)
+
+    cores = ae.available_cores()
+    xrt_batch = float("nan")
     if args.batch:
-        t0, c0 = time.perf_counter(), time.process_time()
         batch = [records[i % len(records)] for i in range(args.batch)]
-        n_hits = 0
-        for f in ae.iter_features(
-            batch, FS, threshold=THRESHOLD, progress=lambda d, n: progress_line(d, n, t0)
-        ):
-            n_hits += f.hits.start.size  # results are stored, then dropped, as a job would
-        elapsed, cpu_s = time.perf_counter() - t0, time.process_time() - c0
-        print(
-            f"batch of {len(batch)} captures ({n_hits} hits): {elapsed:.2f} s wall, "
-            f"{cpu_s:.2f} s CPU, {len(batch) * duration / cpu_s:.1f}x real time (CPU)"
-        )
+        for workers in (1, cores) if cores > 1 else (1,):
+            t0, c0 = time.perf_counter(), time.process_time()
+            n_hits = 0
+            for f in ae.iter_features(
+                batch,
+                FS,
+                workers=workers,
+                threshold=THRESHOLD,
+                progress=functools.partial(progress_line, t0=t0),
+            ):
+                n_hits += f.hits.start.size  # results are stored, then dropped, as a job would
+            elapsed, cpu_s = time.perf_counter() - t0, time.process_time() - c0
+            x_wall = len(batch) * duration / elapsed
+            print(
+                f"batch of {len(batch)} captures on {workers} thread(s) ({n_hits} hits): "
+                f"{elapsed:.2f} s wall, {cpu_s:.2f} s CPU (all threads), {x_wall:.1f}x real "
+                f"time (wall), load average {os.getloadavg()[0]:.1f} on {cores} cores"
+            )
+        xrt_batch = x_wall
     print(
-        f"RESULT xrt_full={xrt['full']:.1f} xrt_scipy_baseline={xrt['scipy_baseline']:.1f} "
-        f"xrt_vallenae_baseline={xrt['vallenae_baseline']:.1f}"
+        f"RESULT xrt_full={xrt['full']:.1f} xrt_batch={xrt_batch:.1f} "
+        f"xrt_scipy_baseline={xrt['scipy_baseline']:.1f} "
+        f"xrt_vallenae_baseline={xrt['vallenae_baseline']:.1f} cores={cores} "
+        f"load={os.getloadavg()[0]:.1f}"
+    )
+
+
+def print_agreement(records: list[np.ndarray]) -> None:
+    """Largest relative difference of ``full`` from ``scipy_baseline`` over the records: the
+    whole-record statistics, the filtered record and envelope away from the ends (1 ms) and
+    at them, and the hits."""
+    worst: dict[str, float] = {}
+    same_hits = 0
+    core = slice(1000, -1000)
+
+    def keep(name: str, value: float) -> None:
+        worst[name] = max(worst.get(name, 0.0), value)
+
+    for x in records:
+        f = ae.compute_features(x, FS, threshold=THRESHOLD, keep_filtered=True)
+        y = scipy.signal.sosfiltfilt(ae.butter_sos(FS).copy(), x - x.mean())
+        env = np.abs(scipy.signal.hilbert(y))
+        for name, got, ref in [
+            ("rms", f.rms, np.sqrt(np.mean(y**2))),
+            ("energy", f.energy, np.sum(y**2) / FS),
+            ("kurtosis", f.kurtosis, scipy.stats.kurtosis(y)),
+            ("max", f.max, y.max()),
+            ("max_rate", f.max_rate, np.max(np.abs(np.diff(y))) * FS),
+        ]:
+            keep(name, abs(got / ref - 1))
+        scale = np.std(y)
+        assert f.filtered is not None and f.envelope is not None
+        keep("filtered_interior", np.max(np.abs(f.filtered[core] - y[core])) / scale)
+        keep("envelope_interior", np.max(np.abs(f.envelope[core] - env[core])) / scale)
+        keep("filtered_ends", np.max(np.abs(f.filtered - y)) / scale)
+        hits = ae.detect_hits(y, fs=FS, threshold=THRESHOLD)
+        same_hits += int(np.array_equal(hits.start, f.hits.start))
+    text = ", ".join(f"{k} {v:.1e}" for k, v in worst.items())
+    print(
+        f"full vs scipy_baseline, largest relative difference over {len(records)} records: "
+        f"{text} (filtered/envelope relative to the record's std); hits identical in "
+        f"{same_hits}/{len(records)} records"
     )
 
 

@@ -11,21 +11,24 @@ dB_AE (re 1 uV) and Vallen eu (1e-14 V^2 s) only in names that say so.
 - :mod:`~sim_core.ae.envelope`, :mod:`~sim_core.ae.position`: envelope, its peaks, nut
   position along the screw;
 - :mod:`~sim_core.ae.features`: :func:`compute_features`, all of the above for one record
-  in one fast call (FFT-domain filter, numba passes in the private ``_kernels``), equal to
-  the small functions within stated tolerances (``tests/sim_core/test_ae_kernels.py``);
+  in one fast call (one forward and one inverse FFT, numba passes in the private
+  ``_passes`` and ``_kernels``), equal to the small functions within stated tolerances
+  (``tests/sim_core/test_ae_kernels.py``, ``test_ae_passes.py``); its result
+  :class:`AEFeatures` is in :mod:`~sim_core.ae.results`;
+- :mod:`~sim_core.ae.batch`: :func:`features_batch`, many records on every core (threads),
+  with ``progress(done, total)``; :func:`iter_features` as a generator;
 - :mod:`~sim_core.ae.thesis_units`: the features in Table 7-3's conventions (MATLAB
   ``trapz(x.^2)`` energy without ``1/fs``, kurtosis not excess).
 """
 
-from sim_core.ae.envelope import envelope, envelope_peaks
-from sim_core.ae.features import (
-    UNITS,
-    AEFeatures,
-    compute_features,
+from sim_core.ae.batch import (
+    available_cores,
     compute_features_many,
+    features_batch,
     iter_features,
-    warm_up,
 )
+from sim_core.ae.envelope import envelope, envelope_peaks
+from sim_core.ae.features import compute_features, warm_up
 from sim_core.ae.filters import (
     BAND_HZ,
     NYQUIST_FRACTION,
@@ -42,6 +45,7 @@ from sim_core.ae.position import (
     nut_position,
     nut_position_from_trace,
 )
+from sim_core.ae.results import UNITS, AEFeatures
 from sim_core.ae.spectrum import (
     BAND_WIDTH_HZ,
     amplitude_spectrum,
@@ -91,6 +95,7 @@ __all__ = [
     "amplitude_db",
     "amplitude_spectrum",
     "asl",
+    "available_cores",
     "band_edges",
     "band_energies",
     "band_energies_from_rfft",
@@ -110,6 +115,7 @@ __all__ = [
     "envelope_peak_positions",
     "envelope_peaks",
     "excess_kurtosis",
+    "features_batch",
     "fft_length",
     "highpass",
     "hit_bounds",

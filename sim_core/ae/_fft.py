@@ -46,6 +46,9 @@ _CACHE_MAX_N = 1 << 21
 _FLAGS = ("FFTW_MEASURE", "FFTW_DESTROY_INPUT")
 
 _local = threading.local()
+# the planning rigor of measure() (set under _wisdom_lock); wisdom of a higher rigor also
+# serves a plan asked for with a lower one
+_rigor = {"flag": "FFTW_MEASURE"}
 _wisdom_lock = threading.Lock()
 
 
@@ -63,14 +66,20 @@ def _empty(n: int, dtype: DTypeLike) -> NDArray[Any]:
     return pyfftw.empty_aligned(n, dtype=dtype) if BACKEND == "fftw" else np.zeros(n, dtype)
 
 
-def _fftw(a: NDArray[Any], b: NDArray[Any], direction: str, *, measure: bool = False) -> Any:
+def _fftw(
+    a: NDArray[Any], b: NDArray[Any], direction: str, *, measure: bool = False, keep: bool = False
+) -> Any:
+    """An FFTW plan from ``a`` to ``b``; ``keep``: it must not overwrite ``a``; ``measure``:
+    plan now, with the rigor of :func:`measure` (else from wisdom, or a quick estimate)."""
+    base = _FLAGS[:1] if keep else _FLAGS
     if measure:
-        return pyfftw.FFTW(a, b, direction=direction, flags=_FLAGS, threads=1)
+        flags = (_rigor["flag"], *base[1:])
+        return pyfftw.FFTW(a, b, direction=direction, flags=flags, threads=1)
     try:
-        flags = (*_FLAGS, "FFTW_WISDOM_ONLY")
+        flags = (*base, "FFTW_WISDOM_ONLY")
         return pyfftw.FFTW(a, b, direction=direction, flags=flags, threads=1)
     except RuntimeError:  # nothing measured for this length: a quick plan instead
-        quick = ("FFTW_ESTIMATE", "FFTW_DESTROY_INPUT")
+        quick = ("FFTW_ESTIMATE",) if keep else ("FFTW_ESTIMATE", "FFTW_DESTROY_INPUT")
         return pyfftw.FFTW(a, b, direction=direction, flags=quick, threads=1)
 
 
@@ -112,6 +121,53 @@ class RealFFT:
         return self.samples
 
 
+class AnalyticFFT:
+    """Real FFT of ``n`` samples and the inverse that gives their analytic signal in one go.
+
+    Write ``samples`` and call :meth:`forward`: ``spectrum`` (``n // 2 + 1`` bins) holds their
+    ``rfft``. Scale it in place into the one-sided spectrum ``Z`` of an analytic signal
+    (``Z_k = 2 H_k X_k`` for ``0 < k < n / 2``; the 0 Hz and, for even ``n``, the ``n / 2`` bin
+    set to 0), then :meth:`analytic` returns ``n ifft(Z)``, unnormalised: its real part is
+    the filtered record, its imaginary part that record's Hilbert transform. ``spectrum`` is
+    the first half of the inverse's input, whose other half stays zero (the forward transform
+    writes only its bins, and the inverse preserves its input), so one forward and one
+    complex inverse transform give both.
+    """
+
+    def __init__(self, n: int, dtype: DTypeLike, *, measure: bool = False) -> None:
+        real = np.dtype(dtype)
+        cplx = np.result_type(real, np.complex64)
+        self.n = n
+        self.samples = _empty(n, real)
+        self._one_sided = _empty(n, cplx)
+        self._one_sided[:] = 0.0
+        self.spectrum = self._one_sided[: n // 2 + 1]
+        self._out = _empty(n, cplx)
+        self._plans: tuple[Any, Any] | None = None
+        if BACKEND == "fftw":
+            # out of place without FFTW_DESTROY_INPUT: FFTW keeps the zero half intact
+            self._plans = (
+                _fftw(self.samples, self.spectrum, "FFTW_FORWARD", measure=measure),
+                _fftw(self._one_sided, self._out, "FFTW_BACKWARD", measure=measure, keep=True),
+            )
+
+    def forward(self) -> NDArray[Any]:
+        """``spectrum = rfft(samples)`` (``samples`` may be overwritten)."""
+        if self._plans is not None:
+            self._plans[0].execute()
+        else:
+            self.spectrum[:] = scipy.fft.rfft(self.samples)
+        return self.spectrum
+
+    def analytic(self) -> NDArray[Any]:
+        """``n ifft(Z)`` of the one-sided spectrum ``Z`` in ``spectrum``, valid until the
+        next call (``spectrum`` is kept)."""
+        if self._plans is not None:
+            self._plans[1].execute()
+            return self._out
+        return scipy.fft.ifft(self._one_sided, norm="forward")
+
+
 class ComplexIFFT:
     """Unnormalised inverse complex FFT of length ``n``: write ``input``, call :meth:`run`."""
 
@@ -132,6 +188,16 @@ class ComplexIFFT:
 def real_fft(n: int, dtype: DTypeLike, slot: int = 0) -> RealFFT:
     """This thread's :class:`RealFFT` of length ``n``; ``slot`` tells apart two in use at once."""
     return _cached(("real", n, np.dtype(dtype).str, slot), lambda: RealFFT(n, dtype))
+
+
+def analytic_fft(n: int, dtype: DTypeLike) -> AnalyticFFT:
+    """This thread's :class:`AnalyticFFT` of length ``n``."""
+    return _cached(("analytic", n, np.dtype(dtype).str, 0), lambda: AnalyticFFT(n, dtype))
+
+
+def scratch(n: int, dtype: DTypeLike) -> NDArray[Any]:
+    """This thread's work array of ``n`` values (reused: valid until the next call)."""
+    return _cached(("scratch", n, np.dtype(dtype).str, 0), lambda: np.empty(n, dtype))
 
 
 def complex_ifft(n: int, dtype: DTypeLike) -> ComplexIFFT:
@@ -200,21 +266,33 @@ def _unpack(data: bytes) -> tuple[bytes, ...]:
 
 
 def measure(
-    lengths: Iterable[int], dtypes: Iterable[DTypeLike] = (np.float32,), path: Path | None = None
+    lengths: Iterable[int],
+    dtypes: Iterable[DTypeLike] = (np.float32,),
+    path: Path | None = None,
+    *,
+    patient: bool = False,
 ) -> float:
     """Measure FFTW plans for the real transforms of ``lengths`` and save them to ``path``.
 
     Returns the seconds spent (~0 where wisdom existed). Later plans for these
     lengths, in this or any process that :func:`load_wisdom` s the file, get measured plans.
-    Drops this thread's cached plans (they may be estimated ones).
+    Drops this thread's cached plans (they may be estimated ones). ``patient`` plans with
+    ``FFTW_PATIENT``: minutes instead of seconds, once per machine, for transforms ~10-25 %
+    faster here (the 131072-point complex inverse 0.39 ms instead of 0.53 ms, measured
+    under load); ordinary measuring then finds those plans in the wisdom and keeps them.
     """
     if BACKEND != "fftw":
         return 0.0
     t0 = time.perf_counter()
     with _wisdom_lock:
-        for n in lengths:
-            for dtype in dtypes:
-                RealFFT(n, dtype, measure=True)
+        _rigor["flag"] = "FFTW_PATIENT" if patient else "FFTW_MEASURE"
+        try:
+            for n in lengths:
+                for dtype in dtypes:
+                    RealFFT(n, dtype, measure=True)
+                    AnalyticFFT(n, dtype, measure=True)
+        finally:
+            _rigor["flag"] = "FFTW_MEASURE"
         wisdom = pyfftw.export_wisdom()
     path = path or wisdom_path()
     try:

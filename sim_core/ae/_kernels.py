@@ -1,7 +1,8 @@
-"""Compiled single passes over an AE record (numba); private.
+"""Compiled hit detection and band powers of an AE record (numba); private.
 
-Each kernel computes in one loop what the plain functions of :mod:`sim_core.ae.statistics`
-and :mod:`sim_core.ae.hits` define; ``tests/sim_core/test_ae_kernels.py`` holds them equal.
+Each kernel computes in one loop what the plain functions of :mod:`sim_core.ae.hits` and
+:mod:`sim_core.ae.spectrum` define; ``tests/sim_core/test_ae_kernels.py`` holds them equal.
+The passes over the whole record and its spectrum are in :mod:`sim_core.ae._passes`.
 ``NUMBA_DISABLE_JIT=1`` runs the same code as Python; ``kernel.py_func`` is the Python body.
 """
 
@@ -14,131 +15,26 @@ from numba import njit
 _FASTMATH = {"reassoc", "contract", "nsz", "arcp"}
 
 
-@njit(cache=True, fastmath=_FASTMATH)
-def _window_sums(y, mu):
-    """``(sum y^2, sum |y|, sum d^2, sum d^3, sum d^4)`` with ``d = y - mu``, in float64.
-
-    A function of its own: written inside the window loop of :func:`moments_pass`, the
-    same loop did not vectorise (3x slower).
-    """
-    sq = ab = s2 = s3 = s4 = 0.0
-    for i in range(y.size):
-        v = np.float64(y[i])
-        sq += v * v
-        ab += abs(v)
-        d = v - mu
-        d2 = d * d
-        s2 += d2
-        s3 += d2 * d
-        s4 += d2 * d2
-    return sq, ab, s2, s3, s4
-
-
-@njit(cache=True, fastmath=_FASTMATH)
-def moments_pass(y, yh, mu, w):
-    """Sums for the record statistics, windowed RMS and (if ``yh.size``) the envelope.
-
-    Parameters
-    ----------
-    y : 1-D float array
-        Samples, V.
-    yh : 1-D float array
-        Hilbert transform of ``y`` (same length), V, or an empty array for no envelope.
-    mu : float
-        Mean of ``y``, V (central moments are summed about it).
-    w : int
-        Samples per RMS window.
-
-    Returns
-    -------
-    tuple
-        ``(sum_sq, sum_abs, m2, m3, m4, y_max, y_min, max_step, rms_windows, envelope)``
-        with ``sum_sq = sum y^2`` (V^2), ``sum_abs = sum |y|`` (V), the central moments
-        ``m_k = (1/N) sum (y - mu)^k``, ``max_step = max |y_(i+1) - y_i|`` (V), the RMS per
-        window (V) and ``sqrt(y^2 + yh^2)`` (V).
-    """
-    n = y.size
-    n_full = n // w
-    rest = n - n_full * w
-    keep_rest = rest > 0 and (rest >= (w + 1) // 2 or n_full == 0)
-    rms_win = np.empty(n_full + (1 if keep_rest else 0), dtype=np.float64)
-    # three loops, each simple enough for LLVM to vectorise (the sums need "reassoc")
-    sum_sq = 0.0
-    sum_abs = 0.0
-    s2 = 0.0
-    s3 = 0.0
-    s4 = 0.0
-    for k in range(n_full + 1):
-        lo = k * w
-        hi = min(lo + w, n)
-        win_sq, a1, a2, a3, a4 = _window_sums(y[lo:hi], mu)
-        sum_sq += win_sq
-        sum_abs += a1
-        s2 += a2
-        s3 += a3
-        s4 += a4
-        if k < rms_win.size:
-            rms_win[k] = np.sqrt(win_sq / (hi - lo))
-    y_max, y_min, max_step = extrema_pass(y)
-    env = np.empty(n if yh.size == n else 0, dtype=y.dtype)
-    for i in range(env.size):
-        env[i] = np.sqrt(y[i] * y[i] + yh[i] * yh[i])
-    return (
-        sum_sq,
-        sum_abs,
-        s2 / n,
-        s3 / n,
-        s4 / n,
-        y_max,
-        y_min,
-        max_step,
-        rms_win,
-        env,
-    )
-
-
-#: Independent maxima kept side by side so the extrema loop vectorises (16 float32 lanes).
-_LANES = 16
-#: Samples per block when scanning for the next threshold crossing (one max per block).
+#: Samples per block when scanning for the next threshold crossing (one test per block);
+#: the block extrema of :func:`sim_core.ae._passes.analytic_pass` are of the same blocks.
 _SCAN = 64
 
 
-# "nnan"/"ninf" as well: max/min need them to vectorise; callers check the record is finite
-@njit(cache=True, fastmath=True)
-def extrema_pass(y):
-    """``(max y, min y, max |y_(i+1) - y_i|)`` of a finite record (V), in lane-blocked loops."""
-    n = y.size
-    top = np.full(_LANES, y[0])
-    bottom = np.full(_LANES, y[0])
-    jump = np.zeros(_LANES, dtype=y.dtype)
-    blocks = (n - 1) // _LANES
-    for b in range(blocks):
-        base = 1 + b * _LANES
-        for j in range(_LANES):
-            v = y[base + j]
-            top[j] = max(top[j], v)
-            bottom[j] = min(bottom[j], v)
-            jump[j] = max(jump[j], abs(v - y[base + j - 1]))
-    y_max = top.max()
-    y_min = bottom.min()
-    max_step = jump.max()
-    for i in range(1 + blocks * _LANES, n):
-        v = y[i]
-        y_max = max(y_max, v)
-        y_min = min(y_min, v)
-        max_step = max(max_step, abs(v - y[i - 1]))
-    return float(y_max), float(y_min), float(max_step)
+@njit(cache=True, nogil=True)
+def _rounded_down(y, threshold):
+    """``threshold`` in the samples' precision, rounded down: a compare never skips a crossing."""
+    t = y.dtype.type(threshold)
+    if t > threshold:
+        t = np.nextafter(t, y.dtype.type(-np.inf))
+    return t
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, fastmath=True, nogil=True)
 def quiet_until(y, j, threshold):
     """The first block start ``>= j`` (blocks of ``_SCAN`` samples) that may hold a sample
     with ``|y| >= threshold``; the rest after the last whole block is left to the caller."""
     n = y.size
-    # compare in the samples' precision, with the threshold rounded down: never skip a crossing
-    t = y.dtype.type(threshold)
-    if t > threshold:
-        t = np.nextafter(t, y.dtype.type(-np.inf))
+    t = _rounded_down(y, threshold)
     while j + _SCAN <= n:
         crosses = False
         for k in range(_SCAN):
@@ -149,11 +45,44 @@ def quiet_until(y, j, threshold):
     return j
 
 
-@njit(cache=True)
-def hits_pass(y, threshold, hdt, hlt):
+@njit(cache=True, nogil=True)
+def _quiet_block(top, bottom, b, t):
+    """Block ``b`` holds no sample with ``|y| >= t`` (``t`` in the samples' precision)."""
+    return top[b] < t and bottom[b] > -t
+
+
+@njit(cache=True, nogil=True)
+def quiet_blocks_until(top, bottom, j, threshold, n):
+    """:func:`quiet_until` from the block extrema ``top``/``bottom`` of the ``_SCAN``-sample
+    blocks of a record of ``n`` samples, without reading the samples: ``j`` if its block may
+    hold a crossing, else the start of the next block that may (``n`` if none does)."""
+    t = _rounded_down(top, threshold)
+    b = j // _SCAN
+    while b < top.size and _quiet_block(top, bottom, b, t):
+        b += 1
+        j = b * _SCAN
+    return min(j, n)
+
+
+@njit(cache=True, fastmath={"reassoc", "contract", "nsz", "arcp"}, nogil=True)
+def _block_sums(y):
+    """``(sum y^2, sum |y|)`` in float64."""
+    sq = ab = 0.0
+    for i in range(y.size):
+        v = np.float64(y[i])
+        sq += v * v
+        ab += abs(v)
+    return sq, ab
+
+
+@njit(cache=True, nogil=True)
+def hits_pass(y, threshold, hdt, hlt, top=None, bottom=None):
     """Hits by threshold with hit-definition ``hdt`` and lockout ``hlt`` (both in samples).
 
     The same rules as :func:`sim_core.ae.hits.detect_hits` (see that module's docstring).
+    With ``top``/``bottom``, the largest and smallest sample of every ``_SCAN``-sample
+    block (:func:`sim_core.ae._passes.analytic_pass`), blocks without a crossing are passed
+    over as a whole, outside a hit and inside one; the result is the same.
 
     Returns
     -------
@@ -162,6 +91,7 @@ def hits_pass(y, threshold, hdt, hlt):
         ``y``, counts, ``sum y^2`` (V^2) and ``sum |y|`` (V) from first to last crossing.
     """
     n = y.size
+    t_blk = _rounded_down(y, threshold)
     cap = n // (hdt + 1) + 1
     start = np.empty(cap, dtype=np.int64)
     stop = np.empty(cap, dtype=np.int64)
@@ -181,13 +111,33 @@ def hits_pass(y, threshold, hdt, hlt):
     while i < n:
         if not in_hit:
             # a quiet stretch: jump over the lockout, then over blocks with no crossing
-            j = quiet_until(y, max(i, locked_until + 1), threshold)
+            j = max(i, locked_until + 1)
+            if top is None:  # numba compiles only the branch that the arguments take
+                j = quiet_until(y, j, threshold)
+            else:
+                j = quiet_blocks_until(top, bottom, j, threshold, n)
             if j >= n:
                 break
             if j > i:
                 i = j
-                prev = float(y[i - 1])
-        v = float(y[i])
+                prev = np.float64(y[i - 1])
+        # nested, not one condition: numba drops an "if top is not None" branch it need not type
+        elif i % _SCAN == 0 and i - last <= hdt:  # noqa: SIM102
+            if top is not None:  # noqa: SIM102
+                if _quiet_block(top, bottom, i // _SCAN, t_blk):
+                    # a block without a crossing inside a hit: the hit ends in it (the first
+                    # sample past the hit-definition time), or it adds to the pending sums
+                    end = min(i + _SCAN, n)
+                    if last + hdt + 1 < end:
+                        i = last + hdt + 1
+                    else:
+                        sq_blk, ab_blk = _block_sums(y[i:end])
+                        pend_sq += sq_blk
+                        pend_ab += ab_blk
+                        i = end
+                    prev = np.float64(y[i - 1])
+                    continue
+        v = np.float64(y[i])  # float() would keep float32
         av = abs(v)
         if in_hit and i - last > hdt:
             start[n_hits] = first
@@ -246,6 +196,38 @@ def hits_pass(y, threshold, hdt, hlt):
     )
 
 
+@njit(cache=True, nogil=True)
+def hit_table(y, threshold, hdt, hlt, top, bottom, fs):
+    """:func:`hits_pass` with block extrema, as the columns of :class:`~sim_core.ae.Hits`.
+
+    Returns
+    -------
+    ints : ndarray, shape (5, n_hits)
+        ``start, stop, peak, counts, counts_to_peak``.
+    floats : ndarray, shape (6, n_hits)
+        ``arrival_s, amplitude_v, rise_time_s, duration_s, energy, signal_strength`` (s, V,
+        s, s, V^2 s, V s). Two arrays instead of eleven: each array numba hands back to
+        Python costs ~2 us.
+    """
+    start, stop, peak, cnt, cnt_pk, sq, ab = hits_pass(y, threshold, hdt, hlt, top, bottom)
+    k = start.size
+    ints = np.empty((5, k), dtype=np.int64)
+    floats = np.empty((6, k), dtype=np.float64)
+    for h in range(k):
+        ints[0, h] = start[h]
+        ints[1, h] = stop[h]
+        ints[2, h] = peak[h]
+        ints[3, h] = cnt[h]
+        ints[4, h] = cnt_pk[h]
+        floats[0, h] = start[h] / fs
+        floats[1, h] = abs(np.float64(y[peak[h]]))
+        floats[2, h] = (peak[h] - start[h]) / fs
+        floats[3, h] = (stop[h] - start[h]) / fs
+        floats[4, h] = sq[h] / fs
+        floats[5, h] = ab[h] / fs
+    return ints, floats
+
+
 @njit(cache=True, fastmath=_FASTMATH)
 def _power_sum(spec):
     """``sum |X_k|^2`` in float64 (its own function so the loop vectorises, see above)."""
@@ -274,19 +256,3 @@ def band_power_pass(spec, bin_edges, nf):
                 im = np.float64(spec[k].imag)
                 out[b] -= re * re + im * im
     return out
-
-
-@njit(cache=True, fastmath=_FASTMATH)
-def gain_pass(spec, gain, out, out_hilbert):
-    """``out = gain spec`` and (if ``out_hilbert.size``) ``out_hilbert = -j gain spec``.
-
-    With ``spec`` the ``rfft`` of a record, ``-j`` on the non-negative frequencies turns
-    the filtered spectrum into that of its Hilbert transform; one pass writes both.
-    """
-    with_hilbert = out_hilbert.size == out.size
-    for k in range(spec.size):
-        re = spec[k].real * gain[k]
-        im = spec[k].imag * gain[k]
-        out[k] = complex(re, im)
-        if with_hilbert:
-            out_hilbert[k] = complex(im, -re)

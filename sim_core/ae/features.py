@@ -1,125 +1,84 @@
-"""All features of one AE record in one call, fast (FFT-domain zero-phase filter + numba).
+"""All features of one AE record in one call, at the speed of its two FFTs.
 
 :func:`compute_features` gives the same values as composing the small functions of
 :mod:`~sim_core.ae.statistics`, :mod:`~sim_core.ae.spectrum`, :mod:`~sim_core.ae.hits`
 and :mod:`~sim_core.ae.envelope` on ``bandpass(x, method="fft")``; the tests hold them equal.
+
+The work, per record: one real FFT; one pass over its spectrum (band energies, and the
+spectrum times the filter gain into the one-sided spectrum of the analytic signal); one
+inverse complex FFT, whose real part is the band-passed record and imaginary part its
+Hilbert transform, so ``|.|`` is the envelope; one pass over that (every statistic, the
+windowed RMS, the envelope, block extrema); the hit detection, which reads only the blocks
+that hold a threshold crossing (:mod:`~sim_core.ae._passes`, :mod:`~sim_core.ae._kernels`).
+
+The filter is the zero-phase Butterworth band-pass of :mod:`~sim_core.ae.filters`: the
+spectrum is multiplied by its exact gain ``|H(f)|^2`` (``zero_phase_gain``), which is what
+``sosfiltfilt`` applies, with zero phase, as it does. What is equal to ``sosfiltfilt``: the
+gain and the phase at every frequency, so the filtered record away from its ends (to 1e-6
+of its standard deviation, ``tests/sim_core/test_ae_filters.py``). What is not: the first
+and last few impulse-response lengths (~400 us for the 50 kHz edge): ``sosfiltfilt`` pads
+the record by odd reflection, the FFT filter is circular (the record is zero-padded to a
+fast length when it is not one), so the two ends influence each other there. Statistics
+over the whole record differ by that much: on the 131 ms records of
+``benchmarks/ae_speed.py``, which prints the differences, RMS by < 4e-5, kurtosis by
+< 1.3e-4 (relative), the filtered record 1 ms from its ends by < 5e-6 of its standard
+deviation, the envelope there by < 2.1e-3 of it (the Hilbert transform's 1/t kernel carries
+the ends' difference inwards), and the hits are the same.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Sequence
+import math
 from functools import lru_cache
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 import scipy.fft
 from numpy.typing import ArrayLike, DTypeLike, NDArray
 
-from sim_core.ae import _fft, _kernels
+from sim_core.ae import _fft, _kernels, _passes
 from sim_core.ae.filters import BAND_HZ, ORDER, effective_band, zero_phase_gain
 from sim_core.ae.hits import HDT_S, HLT_S, Hits, empty_hits
-from sim_core.ae.spectrum import BAND_WIDTH_HZ, band_edges, band_energies_from_rfft, fft_length
-from sim_core.ae.statistics import EU_V2S, amplitude_db, em_spike_windows, window_samples
-
-#: Units of the scalar and array fields of :class:`AEFeatures` (for API responses).
-UNITS = {
-    "fs": "Hz",
-    "band_hz": "Hz",
-    "offset": "V",
-    "rms": "V",
-    "energy": "V^2 s",
-    "energy_eu": "eu (1e-14 V^2 s)",
-    "max": "V",
-    "min": "V",
-    "p2p": "V",
-    "mean": "V",
-    "variance": "V^2",
-    "std": "V",
-    "skewness": "1",
-    "kurtosis": "1 (excess)",
-    "max_rate": "V/s",
-    "signal_strength": "V s",
-    "asl": "dB_AE",
-    "window_s": "s",
-    "rms_windows": "V",
-    "band_edges_hz": "Hz",
-    "band_energies": "V^2 s",
-    "threshold": "V",
-    "envelope": "V",
-    "envelope_step": "samples",
-    "em_spike_windows": "1 ms windows",
-}
+from sim_core.ae.results import AEFeatures
+from sim_core.ae.spectrum import (
+    BAND_WIDTH_HZ,
+    band_bins,
+    band_edges,
+    band_energies_from_rfft,
+    fft_length,
+)
+from sim_core.ae.statistics import EU_V2S, V_REF_DB_AE, em_spike_windows, window_samples
 
 
-class AEFeatures(NamedTuple):
-    """Features of one record; statistics are of the band-passed record.
+class _Setup(NamedTuple):
+    """What depends only on the record's length and the options: computed once, cached."""
 
-    ``envelope[m]`` is the envelope at sample ``m * envelope_step``.
-    """
-
-    fs: float
-    n_samples: int
-    band_hz: tuple[float | None, float | None]
-    offset: float
-    rms: float
-    energy: float
-    energy_eu: float
-    max: float
-    min: float
-    p2p: float
-    mean: float
-    variance: float
-    std: float
-    skewness: float
-    kurtosis: float
-    max_rate: float
-    signal_strength: float
-    asl: float
-    window_s: float
-    rms_windows: NDArray[np.float64]
+    n_fft: int
+    gain: NDArray[np.floating]
+    bins: NDArray[np.int64]
     band_edges_hz: NDArray[np.float64]
-    band_energies: NDArray[np.float64]
-    threshold: float | None
-    hits: Hits
-    envelope: NDArray[np.floating] | None
-    envelope_step: int
-    em_spike_windows: int | None
-    filtered: NDArray[np.floating] | None
 
-    def scalars(self) -> dict[str, Any]:
-        """The scalar features as a plain dict (JSON-ready; arrays and hits left out)."""
-        skip = {"rms_windows", "band_edges_hz", "band_energies", "hits", "envelope", "filtered"}
-        return {k: v for k, v in self._asdict().items() if k not in skip}
 
-    def to_dict(self, *, arrays: bool = False) -> dict[str, Any]:
-        """JSON-ready dict: the scalars, ``bands`` and ``hits``; ``arrays`` adds the series.
-
-        ``bands`` is a list of ``{"low_hz", "high_hz", "energy"}`` (V^2 s), ``hits`` the
-        rows of :meth:`Hits.as_rows`; with ``arrays=True`` also ``rms_windows`` (V) and
-        ``envelope`` (V, every ``envelope_step``-th sample) as lists.
-        """
-        # JSON has no inf/NaN: ASL of an all-zero record is -inf, it becomes None
-        out = {
-            k: None if isinstance(v, float) and not np.isfinite(v) else v
-            for k, v in self.scalars().items()
-        }
-        out["band_hz"] = list(self.band_hz)
-        edges = self.band_edges_hz.tolist()
-        out["bands"] = [
-            {"low_hz": lo, "high_hz": hi, "energy": float(e)}
-            for lo, hi, e in zip(edges[:-1], edges[1:], self.band_energies, strict=True)
-        ]
-        out["hits"] = self.hits.as_rows()
-        if arrays:
-            out["rms_windows"] = self.rms_windows.tolist()
-            out["envelope"] = None if self.envelope is None else self.envelope.tolist()
-        return out
+_NO_BINS = np.zeros(0, dtype=np.int64)
 
 
 @lru_cache(maxsize=64)
-def _gain(
-    n_fft: int, fs: float, lo: float | None, hi: float | None, order: int, dtype: str
-) -> NDArray[np.floating]:
+def _setup(
+    n: int,
+    fs: float,
+    lo: float | None,
+    hi: float | None,
+    order: int,
+    width_hz: float,
+    dtype: str,
+    step: int,
+    analytic: bool,
+) -> _Setup:
+    nf = fft_length(n)
+    if n == nf and n % step == 0:
+        n_fft = n
+    else:  # zero-padded to a fast length that the envelope step divides
+        n_fft = step * scipy.fft.next_fast_len(-(-n // step), real=step == 1)
     if lo is None and hi is None:  # no filter asked for
         g = np.ones(n_fft // 2 + 1, dtype=dtype)
     else:
@@ -128,9 +87,12 @@ def _gain(
     g[0] = 0.0
     if n_fft % 2 == 0:
         g[-1] = 0.0
-    g /= n_fft  # the inverse FFTs of _fft are unnormalised
-    g.setflags(write=False)
-    return g
+    # the inverse FFTs of _fft are unnormalised; the analytic signal's spectrum is 2 Y(f)
+    g *= (2.0 if analytic else 1.0) / n_fft
+    bins = band_bins(fs, nf, nf // 2 + 1, width_hz, remove_mean=True) if n_fft == nf else _NO_BINS
+    for a in (g, bins):
+        a.setflags(write=False)
+    return _Setup(n_fft, g, bins, band_edges(fs, width_hz))
 
 
 def compute_features(
@@ -154,9 +116,9 @@ def compute_features(
     """Band-pass, envelope, statistics, windowed RMS, band energies and hits of a record.
 
     The record is transformed once (``rfft``); the band energies come from that spectrum,
-    the band-passed record from multiplying it by the zero-phase gain ``|H(f)|^2`` and
-    transforming back, the envelope from the analytic signal of the same spectrum; numba
-    passes then sum the statistics and find the hits.
+    the band-passed record and its envelope from one inverse FFT of the spectrum times the
+    zero-phase gain ``|H(f)|^2``, one-sided (the analytic signal); numba passes then sum the
+    statistics and find the hits (see the module docstring).
 
     Parameters
     ----------
@@ -189,7 +151,7 @@ def compute_features(
     work_dtype
         Precision of the FFTs and of the returned arrays. float32 by default: AE digitisers
         have 12-16 bits, and float32 rounding (2^-24 relative) lies 48 dB below a 16-bit
-        LSB; every sum is accumulated in float64. ``np.float64`` halves the speed.
+        LSB; every sum is accumulated in float64. ``np.float64`` costs ~1.5x the time.
     threshold_from_noise
         With ``threshold=None``: the threshold is this factor times the record's noise
         floor, the RMS of its quietest ``window_s`` window after the band-pass (the whole
@@ -216,65 +178,63 @@ def compute_features(
     lo, hi = effective_band(fs, *band_hz)
     nf = fft_length(n)
     step = envelope_step if keep_envelope else 1
-    if n == nf and n % step == 0:
-        n_fft = n
-    else:  # zero-padded to a fast length that the envelope step divides
-        n_fft = step * scipy.fft.next_fast_len(-(-n // step), real=step == 1)
-    # one buffer holds the record, then its spectrum, then the band-passed record
-    fft = _fft.real_fft(n_fft, dtype)
+    analytic = keep_envelope and step == 1
+    setup = _setup(n, float(fs), lo, hi, order, float(band_width_hz), dtype.str, step, analytic)
+    n_fft = setup.n_fft
+    # the plan's buffers hold the record, then its spectrum (valid until the plan's next use)
+    fft = _fft.analytic_fft(n_fft, dtype) if analytic else _fft.real_fft(n_fft, dtype)
     fft.samples[:n] = a  # converted to the work precision on the way in
     fft.samples[n:] = 0.0
-    spec = fft.forward()  # this thread's buffer: valid until the next use of this plan
+    spec = fft.forward()
     offset = float(spec[0].real) / n  # the 0 Hz bin is the sum (zero padding adds nothing)
-    spec_nf = spec if n_fft == nf else scipy.fft.rfft(a[:nf].astype(dtype, copy=False))
-    bands = band_energies_from_rfft(spec_nf, fs=fs, nf=nf, width_hz=band_width_hz, remove_mean=True)
-
-    # the inverse transforms are unnormalised: the gain carries their 1 / n_fft
-    gain = _gain(n_fft, float(fs), lo, hi, order, dtype.str)
-    env: NDArray[np.floating] | None = None
-    hil = None
-    if keep_envelope and step == 1:
-        # -j sgn(f) Y(f) on f >= 0 is the spectrum of the Hilbert transform of y
-        hil = _fft.real_fft(n_fft, dtype, slot=1)
-        _kernels.gain_pass(spec, gain, spec, hil.spectrum)
+    power = _passes.spectrum_pass(spec, setup.gain, setup.bins, nf)  # now spec *= gain
+    if n_fft == nf:
+        bands = power / (nf * fs)
     else:
-        _kernels.gain_pass(spec, gain, spec, spec[:0])
-        if keep_envelope:
-            env = _envelope_folded(spec, n_fft, step)[: -(-n // step)]
-    y = fft.backward()[:n]
-    yh = y[:0] if hil is None else hil.backward()[:n]
-    # the gain removes the 0 Hz bin: y sums to 0 over the transform length, so its mean is 0
-    # (to rounding) unless zero padding cut part of it off
-    mu = 0.0 if n_fft == n else float(np.mean(y, dtype=np.float64))
+        spec_nf = scipy.fft.rfft(a[:nf].astype(dtype, copy=False))
+        bands = band_energies_from_rfft(
+            spec_nf, fs=fs, nf=nf, width_hz=band_width_hz, remove_mean=True
+        )
 
     w = window_samples(fs, window_s)
-    sum_sq, sum_abs, m2, m3, m4, y_max, y_min, max_step, rms_win, env_full = _kernels.moments_pass(
-        y, yh, mu, w
-    )
-    if not np.isfinite(sum_sq + sum_abs):
+    env: NDArray[np.floating] | None = None
+    if isinstance(fft, _fft.AnalyticFFT):
+        y = _fft.scratch(n, dtype)  # Re z, contiguous for the hit detection
+        passed = _passes.analytic_pass(fft.analytic()[:n], y, w)
+        env = passed[-1]
+    else:
+        if keep_envelope:
+            env = _envelope_folded(spec, n_fft, step)[: -(-n // step)]
+        y = fft.backward()[:n]
+        passed = _passes.record_pass(y, w)
+    s1, s2, sum_abs, s3, s4, rms_win, y_max, y_min, max_step, top, bottom, _ = passed
+    if not np.isfinite(s2 + sum_abs):
         raise ValueError("x holds NaN or inf samples")
-    if keep_envelope and step == 1:
-        env = env_full
-    hits = empty_hits()
+    # the gain removes the 0 Hz bin: y sums to 0 over the transform length, so its mean is 0
+    # (to rounding) unless zero padding cut part of it off
+    mu = 0.0 if n_fft == n else s1 / n
+    m2, m3, m4 = _central_moments(s2 / n, s3 / n, s4 / n, mu)
     if threshold is None and threshold_from_noise is not None:
-        floor = float(np.min(rms_win)) if rms_win.size else float(np.sqrt(sum_sq / n))
+        floor = float(np.min(rms_win)) if rms_win.size else float(np.sqrt(s2 / n))
         threshold = threshold_from_noise * floor if floor > 0 else None
     if threshold is not None:
         if not threshold > 0:
             raise ValueError(f"threshold must be > 0 V, got {threshold}")
-        hits = _hits(y, fs, threshold, hdt_s, hlt_s)
+        hits = _hits(y, fs, threshold, hdt_s, hlt_s, top, bottom)
+    else:
+        hits = empty_hits()
     spikes = None
     if spike_kurtosis_limit is not None:
         spikes = int(
             np.count_nonzero(em_spike_windows(y, fs=fs, kurtosis_limit=spike_kurtosis_limit))
         )
-    e = sum_sq / fs
+    e = s2 / fs
     return AEFeatures(
         fs=float(fs),
         n_samples=n,
         band_hz=(lo, hi),
         offset=offset,
-        rms=float(np.sqrt(sum_sq / n)),
+        rms=float(np.sqrt(s2 / n)),
         energy=e,
         energy_eu=e / EU_V2S,
         max=y_max,
@@ -287,18 +247,34 @@ def compute_features(
         kurtosis=m4 / (m2 * m2) - 3.0 if m2 > 0 else 0.0,
         max_rate=max_step * fs,
         signal_strength=sum_abs / fs,
-        asl=float(amplitude_db(sum_abs / n)),
+        asl=20.0 * math.log10(sum_abs / n / V_REF_DB_AE) if sum_abs > 0 else -math.inf,
         window_s=w / fs,
         rms_windows=rms_win,
-        band_edges_hz=band_edges(fs, band_width_hz),
+        band_edges_hz=setup.band_edges_hz.copy(),
         band_energies=bands,
         threshold=threshold,
         hits=hits,
         envelope=env,
         envelope_step=step,
         em_spike_windows=spikes,
-        filtered=y.copy() if keep_filtered else None,  # y is a plan buffer
+        filtered=y.copy() if keep_filtered else None,  # y is a reused buffer
     )
+
+
+def _central_moments(r2: float, r3: float, r4: float, mu: float) -> tuple[float, float, float]:
+    """Central moments ``m_k = (1/N) sum (y - mu)^k`` from the raw ones ``r_k = (1/N) sum y^k``.
+
+    Exact algebra; in floating point it loses ``(mu / sigma)^2`` of relative precision,
+    nothing here: ``mu`` is 0, or, for a zero-padded record, the few-ULP remainder of the
+    filter's cut-off 0 Hz bin.
+    """
+    if mu == 0.0:
+        return r2, r3, r4
+    mu2 = mu * mu
+    m2 = r2 - mu2
+    m3 = r3 - 3.0 * mu * r2 + 2.0 * mu2 * mu
+    m4 = r4 - 4.0 * mu * r3 + 6.0 * mu2 * r2 - 3.0 * mu2 * mu2
+    return m2, m3, m4
 
 
 def _envelope_folded(
@@ -320,22 +296,32 @@ def _envelope_folded(
     return np.abs(inv.run()) * 2.0  # spec already carries the 1 / N
 
 
-def _hits(y: NDArray[np.floating], fs: float, threshold: float, hdt_s: float, hlt_s: float) -> Hits:
+def _hits(
+    y: NDArray[np.floating],
+    fs: float,
+    threshold: float,
+    hdt_s: float,
+    hlt_s: float,
+    top: NDArray[np.floating],
+    bottom: NDArray[np.floating],
+) -> Hits:
     hdt = window_samples(fs, hdt_s)
     hlt = round(hlt_s * fs)
-    start, stop, peak, cnt, cnt_pk, sq, ab = _kernels.hits_pass(y, float(threshold), hdt, hlt)
+    ints, floats = _kernels.hit_table(y, float(threshold), hdt, hlt, top, bottom, float(fs))
+    start, stop, peak, cnt, cnt_pk = ints
+    arrival, amplitude, rise, duration, energy, strength = floats
     return Hits(
         start=start,
         stop=stop,
         peak=peak,
-        arrival_s=start / fs,
-        amplitude_v=np.abs(y[peak]).astype(np.float64),
-        rise_time_s=(peak - start) / fs,
-        duration_s=(stop - start) / fs,
+        arrival_s=arrival,
+        amplitude_v=amplitude,
+        rise_time_s=rise,
+        duration_s=duration,
         counts=cnt,
         counts_to_peak=cnt_pk,
-        energy=sq / fs,
-        signal_strength=ab / fs,
+        energy=energy,
+        signal_strength=strength,
     )
 
 
@@ -351,43 +337,7 @@ def warm_up() -> None:
     _fft.measure(MEASURED_LENGTHS)
     rng = np.random.default_rng(0)
     for dtype in (np.float32, np.float64):
-        compute_features(rng.standard_normal(4096).astype(dtype), 1e6, threshold=1.0)
-
-
-def iter_features(
-    records: Sequence[ArrayLike],
-    fs: float,
-    *,
-    progress: Callable[[int, int], None] | None = None,
-    **kwargs: Any,
-) -> Iterator[AEFeatures]:
-    """:func:`compute_features` of each record of a batch in turn, reporting progress.
-
-    A generator: a long batch need not hold every envelope at once (1,000 full-rate
-    envelopes of 131072 float32 samples are 0.5 GB).
-
-    Parameters
-    ----------
-    records
-        Records, V, all at sample rate ``fs`` (Hz).
-    progress
-        Called as ``progress(done, total)`` after each record (a progress bar, a job row).
-    **kwargs
-        Passed to :func:`compute_features`.
-    """
-    total = len(records)
-    for i, x in enumerate(records):
-        yield compute_features(x, fs, **kwargs)
-        if progress is not None:
-            progress(i + 1, total)
-
-
-def compute_features_many(
-    records: Sequence[ArrayLike],
-    fs: float,
-    *,
-    progress: Callable[[int, int], None] | None = None,
-    **kwargs: Any,
-) -> list[AEFeatures]:
-    """The list of :func:`iter_features` (``records``, ``fs`` in Hz, ``progress``, ``kwargs``)."""
-    return list(iter_features(records, fs, progress=progress, **kwargs))
+        x = rng.standard_normal(4096).astype(dtype)
+        compute_features(x, 1e6, threshold=1.0)  # the analytic signal
+        compute_features(x, 1e6, threshold=1.0, envelope_step=2)  # a real inverse, folded
+        compute_features(x, 1e6, band_hz=(None, None), keep_envelope=False)

@@ -81,13 +81,26 @@ def band_energies_from_rfft(
     remove_mean
         Leave out the 0 Hz bin: the energies of the mean-removed samples.
     """
+    bin_edges = band_bins(fs, nf, spec.size, width_hz, remove_mean=remove_mean)
+    return band_power_pass(spec, bin_edges, nf) / (nf * fs)
+
+
+def band_bins(
+    fs: float, nf: int, n_bins: int, width_hz: float = BAND_WIDTH_HZ, *, remove_mean: bool = False
+) -> NDArray[np.int64]:
+    """First ``rfft`` bin of each band of :func:`band_edges`, then ``n_bins`` (the end).
+
+    ``fs`` is the sample rate (Hz), ``nf`` the transform length, ``n_bins`` its number of
+    bins, ``width_hz`` the band width (Hz); ``remove_mean`` starts the first band at bin 1.
+    Bin ``k`` (``f_k = k fs / nf``) belongs to band ``floor(f_k / width_hz)``; ``fs / 2``
+    closes the last band.
+    """
     edges = band_edges(fs, width_hz)
-    # bin k (f_k = k fs / nf) belongs to band floor(f_k / width); fs / 2 closes the last band
     bin_edges = np.ceil(edges * (nf / fs) - 1e-9).astype(np.int64)
-    bin_edges[-1] = spec.size
+    bin_edges[-1] = n_bins
     if remove_mean:
         bin_edges[0] = 1
-    return band_power_pass(spec, bin_edges, nf) / (nf * fs)
+    return bin_edges
 
 
 def band_energies(

@@ -26,6 +26,14 @@ def record(seed: int, n: int, n_bursts: int) -> np.ndarray:
     return x
 
 
+def block_extrema(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Largest and smallest sample of each 64-sample block (the last one may be short)."""
+    pad = -x.size % 64
+    hi = np.concatenate([x, np.full(pad, -np.inf, x.dtype)]).reshape(-1, 64).max(axis=1)
+    lo = np.concatenate([x, np.full(pad, np.inf, x.dtype)]).reshape(-1, 64).min(axis=1)
+    return hi, lo
+
+
 @settings(max_examples=60, deadline=None)
 @given(
     seed=st.integers(0, 10_000),
@@ -40,8 +48,14 @@ def test_hits_kernel_equals_plain(
 ) -> None:
     x = record(seed, n, n_bursts)
     plain = ae.detect_hits(x, fs=FS, threshold=thr, hdt_s=hdt / FS, hlt_s=hlt / FS)
-    for kernel in (_kernels.hits_pass, _kernels.hits_pass.py_func):
-        start, stop, peak, cnt, cnt_pk, sq, ab = kernel(x, thr, hdt, hlt)
+    top, bottom = block_extrema(x)
+    for kernel, blocks in [
+        (_kernels.hits_pass, ()),
+        (_kernels.hits_pass.py_func, ()),
+        (_kernels.hits_pass, (top, bottom)),  # quiet blocks passed over unread
+        (_kernels.hits_pass.py_func, (top, bottom)),
+    ]:
+        start, stop, peak, cnt, cnt_pk, sq, ab = kernel(x, thr, hdt, hlt, *blocks)
         np.testing.assert_array_equal(start, plain.start)
         np.testing.assert_array_equal(stop, plain.stop)
         np.testing.assert_array_equal(peak, plain.peak)
@@ -57,9 +71,15 @@ def test_hits_kernel_on_float32_equals_plain(seed: int, n: int, hdt: int) -> Non
     # float32 samples take the block scan's own-precision comparison
     x = record(seed, n, 4).astype(np.float32)
     plain = ae.detect_hits(x.astype(np.float64), fs=FS, threshold=4e-3, hdt_s=hdt / FS, hlt_s=0)
-    start, stop, *_ = _kernels.hits_pass(x, 4e-3, hdt, 0)
-    np.testing.assert_array_equal(start, plain.start)
-    np.testing.assert_array_equal(stop, plain.stop)
+    for blocks in [(), block_extrema(x)]:
+        start, stop, peak, cnt, _, sq, ab = _kernels.hits_pass(x, 4e-3, hdt, 0, *blocks)
+        np.testing.assert_array_equal(start, plain.start)
+        np.testing.assert_array_equal(stop, plain.stop)
+        np.testing.assert_array_equal(peak, plain.peak)
+        np.testing.assert_array_equal(cnt, plain.counts)
+        # float32 samples, float64 sums: the same to summation order
+        np.testing.assert_allclose(sq / FS, plain.energy, rtol=1e-12)
+        np.testing.assert_allclose(ab / FS, plain.signal_strength, rtol=1e-12)
 
 
 def test_block_scan_never_skips_a_sample_at_the_threshold() -> None:
@@ -71,26 +91,13 @@ def test_block_scan_never_skips_a_sample_at_the_threshold() -> None:
     assert _kernels.hits_pass(x, float(np.float32(0.1)) * (1 + 1e-12), 10, 0)[0].size == 0
     assert _kernels.quiet_until(x, 0, 0.1) == 960  # the 64-sample block holding it
     assert _kernels.quiet_until(x, 1024, 0.1) == 4096
-
-
-@settings(max_examples=40, deadline=None)
-@given(seed=st.integers(0, 10_000), n=st.integers(2, 5000), w=st.integers(1, 700))
-def test_moments_kernel_equals_plain(seed: int, n: int, w: int) -> None:
-    x = record(seed, n, 2) + 0.01
-    yh = np.roll(x, 1)
-    mu = float(np.mean(x))
-    for kernel in (_kernels.moments_pass, _kernels.moments_pass.py_func):
-        sum_sq, sum_abs, m2, m3, m4, y_max, y_min, step, rms_win, env = kernel(x, yh, mu, w)
-        assert sum_sq == pytest.approx(np.sum(x**2), rel=1e-12)
-        assert sum_abs == pytest.approx(np.sum(np.abs(x)), rel=1e-12)
-        assert m2 == pytest.approx(ae.variance(x), rel=1e-9)
-        assert m3 / m2**1.5 == pytest.approx(ae.skewness(x), rel=1e-7, abs=1e-9)
-        assert m4 / m2**2 - 3 == pytest.approx(ae.excess_kurtosis(x), rel=1e-7, abs=1e-9)
-        assert (y_max, y_min) == (ae.peak_max(x), ae.peak_min(x))
-        assert step * FS == pytest.approx(ae.max_rate_of_change(x, fs=FS), rel=1e-12)
-        np.testing.assert_allclose(rms_win, ae.rms_windowed(x, fs=FS, window_s=w / FS), rtol=1e-12)
-        np.testing.assert_allclose(env, np.hypot(x, yh), rtol=1e-12)
-    assert _kernels.moments_pass(x, yh[:0], mu, w)[-1].size == 0
+    top, bottom = block_extrema(x)
+    assert _kernels.hits_pass(x, 0.1, 10, 0, top, bottom)[0].tolist() == [1000]
+    assert _kernels.quiet_blocks_until(top, bottom, 0, 0.1, x.size) == 960
+    assert _kernels.quiet_blocks_until(top, bottom, 990, 0.1, x.size) == 990
+    assert _kernels.quiet_blocks_until(top, bottom, 1024, 0.1, x.size) == 4096
+    x[1000] = -0.1  # negative crossings count as well
+    assert _kernels.hits_pass(x, 0.1, 10, 0, *block_extrema(x))[0].tolist() == [1000]
 
 
 @pytest.mark.parametrize("n", [131072, 50_000])

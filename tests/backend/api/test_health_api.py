@@ -23,11 +23,15 @@ def capture_csv(noise_rms: float, seed: int, n: int = 32768, fs: float = 1e6) ->
     return out.getvalue().encode()
 
 
+# Z of a machine of its own (the GEISS preset): the demo machine's Z has a history already.
+MACHINE = "HEALTH-Z"
+
+
 def upload(client: httpx.Client, content: bytes, when: str, feed: int = 10000) -> int:
     response = client.post(
         "/api/v1/uploads",
         data={
-            "machine": "GEISS",
+            "machine": MACHINE,
             "axis": "Z",
             "direction": "+",
             "feed_mm_min": str(feed),
@@ -45,10 +49,19 @@ def upload(client: httpx.Client, content: bytes, when: str, feed: int = 10000) -
 def z_history(server) -> dict:
     """Three healthy Z records make the baseline; then five at ~6x (high wear)."""
     with server.client() as c:
+        machine = c.post(
+            "/api/v1/machines",
+            json={
+                "name": MACHINE,
+                "description": "one Z axis on the GEISS preset (test machine)",
+                "axes": [{"name": "Z", "kind": "linear", "preset": "GEISS:Z"}],
+            },
+        )
+        assert machine.status_code == 201, machine.text
         healthy = [upload(c, capture_csv(0.004, s), f"2026-03-0{s}T08:00:00Z") for s in (1, 2, 3)]
-        base = c.post("/api/v1/machines/GEISS/axes/Z/baselines", json={"upload_ids": healthy})
+        base = c.post(f"/api/v1/machines/{MACHINE}/axes/Z/baselines", json={"upload_ids": healthy})
         assert base.status_code == 201, base.text
-        before = c.get("/api/v1/machines/GEISS/axes/Z/health").json()
+        before = c.get(f"/api/v1/machines/{MACHINE}/axes/Z/health").json()
         worn = [
             upload(c, capture_csv(0.024, 10 + s), f"2026-09-0{s}T08:00:00Z")
             for s in (1, 2, 3, 4, 5)
@@ -69,7 +82,7 @@ def test_baseline_mean_and_uncertainty_of_the_mean(z_history: dict) -> None:
 def test_worn_records_are_high_wear_with_confident_exceedance(
     client: httpx.Client, z_history: dict
 ) -> None:
-    health = client.get("/api/v1/machines/GEISS/axes/Z/health").json()
+    health = client.get(f"/api/v1/machines/{MACHINE}/axes/Z/health").json()
     assert health["class"] == "high_wear"
     lf = health["load_factor"]
     assert lf["value"] == pytest.approx(6.0, rel=0.05)
@@ -82,7 +95,7 @@ def test_load_factor_budget_and_normal_work_in_the_health_payload(
 ) -> None:
     """The budget table adds up to the stated u (GUM eq. 10) and names every input; the
     one-record worn captures take their repeatability from the 3 baseline records."""
-    health = client.get("/api/v1/machines/GEISS/axes/Z/health").json()
+    health = client.get(f"/api/v1/machines/{MACHINE}/axes/Z/health").json()
     lf, budget = health["load_factor"], health["load_factor"]["budget"]
     rows = {r["symbol"]: r for r in budget["rows"]}
     assert {"RMS", "RMS_0", "k"} <= set(rows) and sum(s.startswith("K_") for s in rows) == 8
@@ -108,7 +121,11 @@ def test_load_factor_budget_and_normal_work_in_the_health_payload(
 
 
 def test_alarm_raised_after_debounce_explains_itself(client: httpx.Client, z_history: dict) -> None:
-    alarms = [a for a in client.get("/api/v1/alarms").json() if a["axis"] == "Z"]
+    alarms = [
+        a
+        for a in client.get("/api/v1/alarms").json()
+        if a["machine"] == MACHINE and a["axis"] == "Z"
+    ]
     sources = {a["source"]: a for a in alarms}
     assert {"ae_high_wear", "ae_elevated"} <= set(sources)
     alarm = sources["ae_high_wear"]
@@ -128,7 +145,7 @@ def test_alarm_raised_after_debounce_explains_itself(client: httpx.Client, z_his
 
 def test_trends_carry_baseline_and_threshold_bands(client: httpx.Client, z_history: dict) -> None:
     body = client.get(
-        "/api/v1/machines/GEISS/axes/Z/trends", params={"feature": "rms", "direction": "+"}
+        f"/api/v1/machines/{MACHINE}/axes/Z/trends", params={"feature": "rms", "direction": "+"}
     ).json()
     assert len(body["points"]) == 8
     assert body["points"][0]["time"] < body["points"][-1]["time"]
@@ -141,7 +158,7 @@ def test_life_and_rul_appear_once_there_is_a_trend(client: httpx.Client, z_histo
     """Two named lives. Z has AE only: no duty (fatigue life empty), and a load factor
     already past 5x: the wear forecast is overdue, its crossing before the request time."""
     before = datetime.now(UTC)
-    life = client.get("/api/v1/machines/GEISS/axes/Z/health").json()["life"]
+    life = client.get(f"/api/v1/machines/{MACHINE}/axes/Z/health").json()["life"]
     after = datetime.now(UTC)
     fatigue, wear = life["fatigue"], life["wear_forecast"]
     assert fatigue["status"] == "no_duty" and fatigue["consumed_fraction"] is None
@@ -187,18 +204,20 @@ def test_each_demo_trace_spends_life_at_the_class_of_its_own_time(client: httpx.
 
 def test_bad_baseline_and_rules_are_422(client: httpx.Client, z_history: dict) -> None:
     y1 = next(u for u in client.get("/api/v1/uploads").json() if u["axis"] == "Y1")
-    bad = client.post("/api/v1/machines/GEISS/axes/Z/baselines", json={"upload_ids": [y1["id"]]})
+    bad = client.post(
+        f"/api/v1/machines/{MACHINE}/axes/Z/baselines", json={"upload_ids": [y1["id"]]}
+    )
     assert bad.status_code == 422 and "not an upload of axis Z" in bad.json()["detail"]
     rules = client.put(
-        "/api/v1/machines/GEISS/axes/Z/alarm-rules", json={"ae_high_wear": {"n": 9, "m": 5}}
+        f"/api/v1/machines/{MACHINE}/axes/Z/alarm-rules", json={"ae_high_wear": {"n": 9, "m": 5}}
     )
     assert rules.status_code == 422
     unknown = client.put(
-        "/api/v1/machines/GEISS/axes/Z/alarm-rules", json={"vibes": {"limit": 2.0}}
+        f"/api/v1/machines/{MACHINE}/axes/Z/alarm-rules", json={"vibes": {"limit": 2.0}}
     )
     assert unknown.status_code == 422 and "vibes" in unknown.json()["detail"]
     ok = client.put(
-        "/api/v1/machines/GEISS/axes/Z/alarm-rules", json={"ae_high_wear": {"limit": 6.5}}
+        f"/api/v1/machines/{MACHINE}/axes/Z/alarm-rules", json={"ae_high_wear": {"limit": 6.5}}
     )
     assert ok.status_code == 200 and ok.json()["ae_high_wear"]["limit"] == 6.5
 
