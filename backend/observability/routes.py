@@ -17,6 +17,7 @@ from typing import Any
 from fastapi import APIRouter, Request
 from fastapi.responses import JSONResponse, Response
 from prometheus_client import CONTENT_TYPE_LATEST, generate_latest
+from pydantic import BaseModel
 from sqlalchemy import text
 
 from backend import __version__
@@ -30,7 +31,21 @@ def live() -> dict[str, str]:
     return {"status": "ok", "version": __version__}
 
 
-@router.get("/api/v1/health/ready")
+class Readiness(BaseModel):
+    """Whether this process can serve: ``ok`` with every check ``ok`` (or the in-process
+    queue), else ``unavailable`` with a 503 and the failing check's error."""
+
+    status: str
+    version: str
+    database: str
+    queue: str
+
+
+@router.get(
+    "/api/v1/health/ready",
+    response_model=Readiness,
+    responses={503: {"model": Readiness, "description": "a check failed"}},
+)
 def ready(request: Request) -> JSONResponse:
     checks: dict[str, Any] = {}
     try:

@@ -12,6 +12,7 @@ from sqlalchemy.orm import Session, defer
 
 from backend.jobs.runner import JobContext
 from backend.models import AERecordRow, Job, Upload
+from backend.payloads.ae import AEBand, AEFeaturesPayload, AESpectrumOut
 from backend.services import ae_store
 from backend.services.ae_features_child import compute_in_child
 from backend.services.ae_record_features import (
@@ -71,18 +72,21 @@ def run_features_job(ctx: JobContext) -> None:
             progress(k + 1)
     records: list[dict[str, Any]] = []
     envelopes: dict[str, np.ndarray] = {}
-    for k, (row, (features, t_env, v_env)) in enumerate(zip(rows, computed, strict=True)):
-        records.append({**_row_payload(row), **features})
+    for k, (row, (fields, t_env, v_env)) in enumerate(zip(rows, computed, strict=True)):
+        records.append({**_row_fields(row), **fields})
         if t_env is not None and v_env is not None:
             envelopes[f"{k}.t"] = t_env
             envelopes[f"{k}.v"] = v_env
-    payload = {"units": _units(), "records": records}
+    # validated once for the whole capture (pydantic-core), stored as the model dumps it
+    payload = AEFeaturesPayload.model_validate({"units": _units(), "records": records})
     buf = io.BytesIO()
     np.savez_compressed(buf, **envelopes)  # type: ignore[arg-type]
-    results.store(ctx.db, ctx.upload_id, ResultKind.AE_FEATURES, payload, buf.getvalue())
+    stored = payload.model_dump(mode="json")
+    results.store(ctx.db, ctx.upload_id, ResultKind.AE_FEATURES, stored, buf.getvalue())
 
 
-def _row_payload(row: AERecordRow) -> dict[str, Any]:
+def _row_fields(row: AERecordRow) -> dict[str, Any]:
+    """Where a record sits in its capture: the :class:`AERecord` fields from its row."""
     return {
         "index": row.index,
         "channel": row.channel,
@@ -119,26 +123,29 @@ def get_record(session: Session, upload_id: int, index: int) -> AERecordRow:
 
 
 def spectrum(row: AERecordRow, max_points: int) -> dict[str, Any]:
-    """Amplitude spectrum (nf = largest power of two <= N) and 50 kHz band energies."""
+    """Amplitude spectrum (nf = largest power of two <= N) and 50 kHz band energies: an
+    :class:`~backend.payloads.ae.AESpectrumOut` as JSON-ready values (kept in a cache)."""
     x = ae_store.samples(row)
     fs = row.sample_rate_hz
     f_hz, amp = ae.amplitude_spectrum(x - x.mean(), fs=fs)
     f_d, a_d = minmax(f_hz, amp, max_points)
-    edges = ae.band_edges(fs)
-    energies = ae.band_energies(x - x.mean(), fs=fs)
-    return {
-        "record": row.index,
-        "fs_hz": fs,
-        "nf": ae.fft_length(x.size),
-        "f_hz": f_d.tolist(),
-        "amplitude": a_d.tolist(),
-        "bands": [
-            {"f_lo_hz": float(lo), "f_hi_hz": float(hi), "energy": float(e)}
+    edges = ae.band_edges(fs).tolist()
+    energies = ae.band_energies(x - x.mean(), fs=fs).tolist()
+    out = AESpectrumOut.model_construct(
+        record=row.index,
+        fs_hz=fs,
+        nf=ae.fft_length(x.size),
+        f_hz=f_d.tolist(),
+        amplitude=a_d.tolist(),
+        bands=[
+            AEBand(f_lo_hz=lo, f_hi_hz=hi, energy=e)
             for lo, hi, e in zip(edges[:-1], edges[1:], energies, strict=True)
         ],
-    }
+    )
+    return out.model_dump()
 
 
-def features_payload(session: Session, upload_id: int) -> dict[str, Any] | None:
+def features_payload(session: Session, upload_id: int) -> AEFeaturesPayload | None:
+    """The upload's stored AE features, or None while there are none."""
     result = results.get(session, upload_id, ResultKind.AE_FEATURES)
-    return None if result is None else result.payload
+    return None if result is None else AEFeaturesPayload.model_validate(result.payload)

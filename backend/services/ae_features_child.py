@@ -15,7 +15,13 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from backend import child_processes
-from backend.services.ae_record_features import RecordSpec, Reduced, record_features
+from backend.services.ae_record_features import (
+    RecordSpec,
+    Reduced,
+    compute_options,
+    record_features,
+    reduced,
+)
 from sim_core import ae
 
 
@@ -61,13 +67,43 @@ def compute_in_child(
     return results
 
 
+class _Samples(Sequence[np.ndarray]):
+    """The records of ``specs`` read from their samples file when asked for, one at a time
+    (a batch holds only the records in flight)."""
+
+    def __init__(self, specs: list[RecordSpec]) -> None:
+        self.specs = specs
+
+    def __len__(self) -> int:
+        return len(self.specs)
+
+    def __getitem__(self, i: int) -> np.ndarray:  # type: ignore[override]
+        spec = self.specs[i]
+        x = np.fromfile(spec.path, dtype="<f4", count=spec.n, offset=4 * spec.offset)
+        if x.size != spec.n:
+            raise ValueError(f"the samples file {spec.path} is short")
+        return x
+
+
 def _child(conn: multiprocessing.connection.Connection, specs: list[RecordSpec]) -> None:
+    """Every record on every core (``sim_core.ae.iter_features``) when the records share
+    their sample rate and options, as a capture's do; else one after another."""
     try:
-        for spec in specs:
-            x = np.fromfile(spec.path, dtype="<f4", count=spec.n, offset=4 * spec.offset)
-            if x.size != spec.n:
-                raise ValueError(f"the samples file {spec.path} is short")
-            conn.send_bytes(pickle.dumps(("record", record_features(x, spec))))
+        first = specs[0] if specs else None
+        same = first is not None and all(
+            (s.fs, s.band, s.threshold_v) == (first.fs, first.band, first.threshold_v)
+            for s in specs
+        )
+        if same and first is not None:
+            batch = ae.iter_features(
+                _Samples(specs), first.fs, workers=None, **compute_options(first)
+            )
+            for spec, f in zip(specs, batch, strict=True):
+                conn.send_bytes(pickle.dumps(("record", reduced(f, spec))))
+        else:
+            samples = _Samples(specs)
+            for i, spec in enumerate(specs):
+                conn.send_bytes(pickle.dumps(("record", record_features(samples[i], spec))))
     except Exception as e:  # the parent re-raises it
         conn.send_bytes(pickle.dumps(("error", e)))
     finally:

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from backend.models import AERecordRow
+from backend.payloads.ae import AERecordFeatures
 from backend.services import ae_store
 from backend.services.downsample import minmax_indices
 from sim_core import ae
@@ -71,54 +72,74 @@ class RecordSpec:
         )
 
 
+# A record's feature_fields and its reduced envelope (t s, v V): picklable, small
 Reduced = tuple[dict[str, Any], np.ndarray | None, np.ndarray | None]
 
 
-def record_features(x: np.ndarray, spec: RecordSpec) -> Reduced:
-    """One record's feature payload and its min/max-reduced envelope ``(t s, v V)``."""
+def compute_options(spec: RecordSpec) -> dict[str, Any]:
+    """The keyword arguments of :func:`sim_core.ae.compute_features` for a record of ``spec``
+    (records with equal options can be computed as one batch)."""
     # the auto threshold comes from the same band-passed record as the hits (one pass)
-    f = ae.compute_features(
-        x,
-        spec.fs,
-        band_hz=spec.band,
-        threshold=spec.threshold_v,
-        threshold_from_noise=None if spec.threshold_v is not None else AUTO_THRESHOLD_FACTOR,
-        envelope_step=envelope_step(spec.fs, spec.band),
-    )
+    return {
+        "band_hz": spec.band,
+        "threshold": spec.threshold_v,
+        "threshold_from_noise": None if spec.threshold_v is not None else AUTO_THRESHOLD_FACTOR,
+        "envelope_step": envelope_step(spec.fs, spec.band),
+    }
+
+
+def record_features(x: np.ndarray, spec: RecordSpec) -> Reduced:
+    """One record's :func:`feature_fields` and its min/max-reduced envelope ``(t s, v V)``."""
+    return reduced(ae.compute_features(x, spec.fs, **compute_options(spec)), spec)
+
+
+def reduced(f: ae.AEFeatures, spec: RecordSpec) -> Reduced:
+    """A record's computed features as stored: the fields and the reduced envelope."""
     if f.envelope is None:
-        return feature_payload(f), None, None
+        return feature_fields(f), None, None
     at = minmax_indices(f.envelope, spec.envelope_points)  # no time array of the record
     t_env = (at * (f.envelope_step / spec.fs)).astype(np.float32)
-    return feature_payload(f), t_env, f.envelope[at].astype(np.float32)
+    return feature_fields(f), t_env, f.envelope[at].astype(np.float32)
 
 
-def feature_payload(f: ae.AEFeatures) -> dict[str, Any]:
-    scalars = {k: num(v) for k, v in f.scalars().items() if k != "band_hz"}
-    edges = f.band_edges_hz
-    hits = f.hits
+def feature_payload(f: ae.AEFeatures) -> AERecordFeatures:
+    """The one serialiser of a record's features: :class:`sim_core.ae.AEFeatures` as the
+    stored and served :class:`~backend.payloads.ae.AERecordFeatures` (validated)."""
+    return AERecordFeatures.model_validate(feature_fields(f))
+
+
+def feature_fields(f: ae.AEFeatures) -> dict[str, Any]:
+    """The fields of :func:`feature_payload`'s model as plain JSON values (SI, non-finite
+    as ``None``), before validation: what a child process sends back per record (a dict
+    pickles ~4x faster than the model) and the ``ae_features`` job validates once into
+    :class:`~backend.payloads.ae.AEFeaturesPayload`. Columns are converted with
+    ``tolist`` once, not element by element (2.5x faster for a capture's hits)."""
+    scalars = {k: num(v) for k, v in f.scalars().items()}
+    scalars["band_hz"] = [num(b) for b in f.band_hz]
+    edges = f.band_edges_hz.tolist()
+    h = f.hits
+    columns = {
+        "arrival_s": h.arrival_s,
+        "amplitude_v": h.amplitude_v,
+        "amplitude_db": h.amplitude_db,
+        "rise_time_s": h.rise_time_s,
+        "duration_s": h.duration_s,
+        "counts": h.counts,
+        "counts_to_peak": h.counts_to_peak,
+        "energy": h.energy,
+        "energy_eu": h.energy / ae.EU_V2S,
+        "signal_strength": h.signal_strength,
+    }
+    names = tuple(columns)
+    rows = zip(*(c.tolist() for c in columns.values()), strict=True)
     return {
         **scalars,
-        "band_hz": [num(b) for b in f.band_hz],
-        "rms_windows": [num(v) for v in f.rms_windows],
+        "rms_windows": [num(v) for v in f.rms_windows.tolist()],
         "bands": [
-            {"f_lo_hz": float(lo), "f_hi_hz": float(hi), "energy": float(e)}
-            for lo, hi, e in zip(edges[:-1], edges[1:], f.band_energies, strict=True)
+            {"f_lo_hz": lo, "f_hi_hz": hi, "energy": e}
+            for lo, hi, e in zip(edges[:-1], edges[1:], f.band_energies.tolist(), strict=True)
         ],
-        "hits": [
-            {
-                "arrival_s": float(hits.arrival_s[i]),
-                "amplitude_v": float(hits.amplitude_v[i]),
-                "amplitude_db": float(hits.amplitude_db[i]),
-                "rise_time_s": float(hits.rise_time_s[i]),
-                "duration_s": float(hits.duration_s[i]),
-                "counts": int(hits.counts[i]),
-                "counts_to_peak": int(hits.counts_to_peak[i]),
-                "energy": float(hits.energy[i]),
-                "energy_eu": float(hits.energy[i] / ae.EU_V2S),
-                "signal_strength": float(hits.signal_strength[i]),
-            }
-            for i in range(hits.start.size)
-        ],
+        "hits": [dict(zip(names, row, strict=True)) for row in rows],
     }
 
 

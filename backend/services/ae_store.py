@@ -13,6 +13,7 @@ from sqlalchemy.orm import QueryContext, Session
 
 from backend.ingest.ae_sandbox import SpooledCapture
 from backend.models import AERecordRow, Result
+from backend.payloads.ae import AECapturePayload
 from backend.storage.blobs import BlobStore, blob_store
 from backend.storage.results import ResultKind
 
@@ -56,10 +57,12 @@ def store_capture(
         Result(
             upload_id=upload_id,
             kind=ResultKind.AE_CAPTURE,
-            payload={
-                "metadata": _jsonable(capture.metadata),
-                "instrument_hits": _jsonable(capture.instrument_hits),
-            },
+            payload=AECapturePayload.model_validate(
+                {
+                    "metadata": _jsonable(capture.metadata),
+                    "instrument_hits": _jsonable(capture.instrument_hits),
+                }
+            ).model_dump(),
         )
     )
 

@@ -21,6 +21,7 @@ from backend.ingest.axes import MEASURED  # trace signal kind -> model signal
 from backend.ingest.trace import SignalKind, TraceSignal
 from backend.jobs.runner import JobContext
 from backend.models import Axis, Upload
+from backend.payloads.comparison import Action, ComparisonDone, ComparisonNoReference
 from backend.services import life, references, signals
 from backend.services.downsample import minmax
 from backend.storage import results
@@ -114,7 +115,7 @@ def load_trace_input(session: Session, upload: Upload) -> tuple[Axis, TraceInput
 class Run:
     """One comparison: the metrics payload, the replayed model and the series behind it."""
 
-    payload: dict[str, Any]
+    payload: ComparisonDone
     data: TraceInput
     result: SimulationResult
     reference: references.Reference
@@ -138,14 +139,15 @@ def run(
     else:  # the reduced model replays a trace of any length in one go
         result = reference.replay(data.t, data.x_ref, float(x_meas[0]))
     comparison = residuals.compare(data.t, data.measured, result)
-    payload = {
-        "status": "done",
-        "axis": axis_name,
-        "model": reference.kind,
-        "parameter_set_id": reference.parameter_set_id,
-        "duration_s": data.duration_s,
-        **comparison.to_payload(),
-    }
+    payload = ComparisonDone.model_validate(
+        {
+            "status": "done",
+            "axis": axis_name,
+            "model": reference.kind,
+            "parameter_set_id": reference.parameter_set_id,
+            **comparison.to_payload(),
+        }
+    )
     return Run(payload, data, result, reference, comparison)
 
 
@@ -226,11 +228,11 @@ def add_skew(r: Run, other: Run, partner: str, how: str = "independent") -> None
     meas = r.comparison.measured[pos] - np.interp(t, other.data.t, other.comparison.measured[pos_o])
     model = r.comparison.model[pos] - np.interp(t, other.data.t, other.comparison.model[pos_o])
     res = meas - model
-    r.payload["signals"].append("skew")
-    r.payload["units"]["skew"] = "m" if r.comparison.kind == "linear" else "rad"
-    r.payload["metrics"]["skew"] = residuals.json_safe(residuals.explained_metrics(res, meas))
-    r.payload["skew_partner"] = partner
-    r.payload["skew_model"] = how
+    r.payload.signals.append("skew")
+    r.payload.units["skew"] = "m" if r.comparison.kind == "linear" else "rad"
+    r.payload.metrics["skew"] = residuals.json_safe(residuals.explained_metrics(res, meas))
+    r.payload.skew_partner = partner
+    r.payload.skew_model = how
     r.extra["skew"] = {"measured": (t, meas), "model": (t, model), "residual": (t, res)}
 
 
@@ -319,43 +321,48 @@ def run_compare_job(ctx: JobContext) -> None:
     learn_travel(ctx.db, axis_id, span)
     if reference is None:
         payload = no_reference_payload(machine_name, axis.name, ctx.upload_id, warnings)
-        results.store(ctx.db, ctx.upload_id, ResultKind.COMPARISON, payload, None)
+        results.store(ctx.db, ctx.upload_id, ResultKind.COMPARISON, stored(payload), None)
         return
     ctx.progress(0.05, f"simulating {data.duration_s:.1f} s of {axis.name}")
     pair = coupled((axis, data, reference), partner) if partner is not None else None
     if pair is not None:
         r, other_run = pair
-        add_skew(r, other_run, other_run.payload["axis"], "coupled gantry model")
+        add_skew(r, other_run, other_run.payload.axis, "coupled gantry model")
     else:
         r = run(data, reference, axis.name)
         if partner is not None:
             name = partner[0].name
             add_skew(r, run(partner[1], partner[2], name), name, "each side on its own")
-    r.payload["warnings"] = warnings
+    r.payload.warnings = warnings
     ctx.progress(0.8, "storing residuals")
-    results.store(ctx.db, ctx.upload_id, ResultKind.COMPARISON, r.payload, _pack(r))
+    results.store(ctx.db, ctx.upload_id, ResultKind.COMPARISON, stored(r.payload), _pack(r))
     train = reference.full.params.train if reference.full is not None else None
     if isinstance(train, LinearTrainParams):  # the ballscrew's duty: what its life is spent on
         duty = life.duty_payload(r.result, train.lead)
-        results.store(ctx.db, ctx.upload_id, ResultKind.DUTY, duty, None)
+        results.store(ctx.db, ctx.upload_id, ResultKind.DUTY, duty.model_dump(mode="json"), None)
 
 
 def no_reference_payload(
     machine: str, axis: str, upload_id: int, warnings: list[str]
-) -> dict[str, Any]:
+) -> ComparisonNoReference:
     """The comparison of a trace whose axis has no reference model: what to do instead."""
-    return {
-        "status": "no_reference",
-        "axis": axis,
-        "message": f"axis {axis}: {references.NO_REFERENCE}",
-        "action": {
-            "label": "identify the reference model from this trace",
-            "method": "POST",
-            "path": f"/api/v1/axes/{machine}/{axis}/calibrate",
-            "body": {"upload_id": upload_id, "reference": True},
-        },
-        "warnings": warnings,
-    }
+    return ComparisonNoReference(
+        status="no_reference",
+        axis=axis,
+        message=f"axis {axis}: {references.NO_REFERENCE}",
+        action=Action(
+            label="identify the reference model from this trace",
+            method="POST",
+            path=f"/api/v1/axes/{machine}/{axis}/calibrate",
+            body={"upload_id": upload_id, "reference": True},
+        ),
+        warnings=warnings,
+    )
+
+
+def stored(payload: ComparisonDone | ComparisonNoReference) -> dict[str, Any]:
+    """A comparison as it is stored: the fields it has (no ``skew_partner`` without one)."""
+    return payload.model_dump(mode="json", exclude_unset=True)
 
 
 def learn_travel(db: Database, axis_id: int, span: tuple[float, float]) -> None:

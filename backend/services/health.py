@@ -25,6 +25,7 @@ from sqlalchemy.orm import Session
 from backend import units
 from backend.db import Database
 from backend.models import Result, Upload
+from backend.payloads.health import HealthPayload
 from backend.services import baselines
 from backend.storage import results
 from backend.storage.results import ResultKind
@@ -54,7 +55,7 @@ def record_time(upload: Upload, record: dict[str, Any]) -> datetime:
     return base + timedelta(seconds=float(record.get("time_s") or 0.0))
 
 
-def evaluate_upload(db: Database, upload_id: int) -> dict[str, Any] | None:
+def evaluate_upload(db: Database, upload_id: int) -> HealthPayload | None:
     """Assess every record of an AE upload against its baseline; store and return it."""
     with db.read() as session:
         upload = session.get_one(Upload, upload_id)
@@ -64,7 +65,7 @@ def evaluate_upload(db: Database, upload_id: int) -> dict[str, Any] | None:
         baseline = baselines.matching(session, upload.axis_id, upload.direction, upload.feed_m_s)
         payload = assess(upload, features.payload.get("records", []), baseline)
     with db.write() as session:
-        results.put(session, upload_id, ResultKind.HEALTH, payload)
+        results.put(session, upload_id, ResultKind.HEALTH, stored(payload))
     return payload
 
 
@@ -110,7 +111,8 @@ def _budget(
     )
 
 
-def assess(upload: Upload, records: list[dict[str, Any]], baseline: Any) -> dict[str, Any]:
+def assess(upload: Upload, records: list[dict[str, Any]], baseline: Any) -> HealthPayload:
+    """Every record of an AE upload (its stored features) against ``baseline`` (or none)."""
     feed = units.mm_min(upload.feed_m_s) if upload.feed_m_s else None
     inputs = budget_inputs(upload, baseline)
     out: dict[str, Any] = {
@@ -159,7 +161,13 @@ def assess(upload: Upload, records: list[dict[str, Any]], baseline: Any) -> dict
         work = science.normal_work(feed, row.get("a"))
         row["normal_work"] = {"state": work.state.value, "reasons": list(work.reasons)}
         out["records"].append(row)
-    return out
+    return HealthPayload.model_validate(out)
+
+
+def stored(payload: HealthPayload) -> dict[str, Any]:
+    """The ``health`` result as stored: a record without a load factor has no ``a`` ...
+    ``f_w_band`` keys (readers tell an assessed record by ``"a" in record``)."""
+    return payload.model_dump(mode="json", exclude_unset=True)
 
 
 def budget_view(point: dict[str, Any]) -> dict[str, Any] | None:

@@ -15,15 +15,24 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
-from enum import StrEnum
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, Field
+from pydantic import ValidationError
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.models import Axis, Result, Upload
+from backend.payloads.life import (
+    HISTORY,
+    DutyPayload,
+    DutyRecordOut,
+    FatigueLifeOut,
+    FatigueStatus,
+    ForecastStatus,
+    LifeOut,
+    WearForecastOut,
+)
 from backend.storage.results import ResultKind
 from sim_core import life, wear_forecast
 from sim_core.health import THRESHOLDS
@@ -34,116 +43,19 @@ LEVEL = 0.95  # chosen: the two-sided probability of the forecast band, as the a
 # chosen: the band of where the next captures will lie (wider than the trend's own)
 INTERVAL: Literal["prediction", "confidence"] = "prediction"
 F_W_BEFORE_AE = 1.0  # Table 8-3 "smooth, no wear" low end: before any AE class (f_w_at)
-HISTORY = 20  # newest duty records listed in the payload, each with its own f_w
 
 
-class FatigueStatus(StrEnum):
-    OK = "ok"
-    NO_DUTY = "no_duty"  # no replayed trace of this axis yet
-    NOT_APPLICABLE = "not_applicable"  # a rotary axis: no ballscrew nut
-
-
-class ForecastStatus(StrEnum):
-    AHEAD = "ahead"  # the forecast crossing lies after now
-    OVERDUE = "overdue"  # the forecast crossing is already past
-    NO_UPWARD_TREND = "no_upward_trend"  # the load factor does not rise: no crossing
-    TOO_FEW_CAPTURES = "too_few_captures"  # fewer than 3 assessed captures at distinct times
-
-
-class DutyRecordOut(BaseModel):
-    """One duty record (a replayed trace) and what it spent, at the f_w of its own time."""
-
-    upload_id: int
-    start: datetime = Field(description="when the trace was recorded (else received)")
-    duration_s: float = Field(description="traced time, s")
-    F_m_N: float = Field(description="cubic-mean axial nut force, N")
-    n_m_rpm: float = Field(description="time-mean nut speed, rpm")
-    revolutions: float = Field(description="nut revolutions")
-    f_w: float = Field(description="life load factor valid at the record's end (Table 8-3)")
-    f_w_band: tuple[float, float] = Field(description="f_w at the 95 % ends of the load factor")
-    f_w_from: datetime | None = Field(
-        description="time of the AE capture whose class gave f_w; null: none yet, f_w = 1.0"
-    )
-    consumed_fraction: float = Field(description="share of the rating life this record used")
-
-
-class FatigueLifeOut(BaseModel):
-    """Fatigue life (ISO 3408-5, eq. 8-2..8-4) spent over the recorded duty."""
-
-    status: FatigueStatus
-    basis: str = Field(description="what the numbers rest on, in words")
-    standard: Literal["ISO 3408-5"] = "ISO 3408-5"
-    nut: str | None = Field(description="the ballscrew nut; null on a rotary axis")
-    C_a_N: float | None = Field(description="dynamic axial load rating, N")
-    C_a_source: str | None = Field(description="where C_a comes from")
-    a_1: float = Field(description="reliability factor (1.0: 90 % reliability, eq. 8-1)")
-    records: int = Field(description="duty records (replayed traces)")
-    records_before_first_class: int = Field(
-        description="of them, recorded before any AE class: counted at f_w = 1.0"
-    )
-    recorded_hours: float | None = Field(description="traced time of all records, h")
-    first_record: datetime | None
-    last_record: datetime | None
-    F_m_N: float | None = Field(description="cubic-mean axial load over all records, N")
-    n_m_rpm: float | None = Field(description="time-mean nut speed over all records, rpm")
-    f_w_m: float | None = Field(description="equivalent f_w of the records (each at its own)")
-    f_w_now: float = Field(description="f_w of the newest AE class: what new duty is spent at")
-    L_h: float | None = Field(
-        description="basic life of the recorded duty, h (L / 60 n_m, eq. 8-3); null: no load"
-    )
-    L_h_band: tuple[float | None, float | None] | None = Field(
-        description="L_h at the high and low ends of each record's f_w band, h"
-    )
-    consumed_fraction: float | None = Field(description="Miner sum of the records, 1 (1: used)")
-    consumed_band: tuple[float, float] | None = Field(
-        description="consumed_fraction at the low and high ends of each record's f_w band"
-    )
-    history: list[DutyRecordOut] = Field(description=f"the newest {HISTORY} records")
-
-
-class WearForecastOut(BaseModel):
-    """Wear forecast: the AE load-factor trend to the 5x class, counted from ``now``."""
-
-    status: ForecastStatus
-    basis: str = Field(description="what the numbers rest on, in words")
-    threshold: float = Field(description="load factor whose crossing ends the useful life")
-    captures: int = Field(description="assessed AE captures in the trend (spikes excluded)")
-    first_capture: datetime | None
-    last_capture: datetime | None
-    model: Literal["linear", "exponential"] | None = Field(description="trend chosen by AIC")
-    level: float = Field(description="two-sided probability of the band")
-    interval: Literal["prediction", "confidence"]
-    now: datetime = Field(description="the time the RUL is counted from (the request)")
-    rul_h: float | None = Field(description="hours from now to the crossing; 0 when overdue")
-    rul_band_h: tuple[float, float | None] | None = Field(
-        description="band of rul_h, h; upper null: no upper end (the rise is not significant)"
-    )
-    crossing_date: datetime | None = Field(description="when the trend reaches the threshold")
-    crossing_band: tuple[datetime | None, datetime | None] | None = Field(
-        description="band of the crossing date; null: open on that side"
-    )
-    overdue: bool = Field(description="the forecast crossing is already past")
-    overdue_h: float | None = Field(description="hours since the forecast crossing")
-
-
-class LifeOut(BaseModel):
-    """The two named lives of an axis (the ``life`` part of ``GET .../health``)."""
-
-    fatigue: FatigueLifeOut
-    wear_forecast: WearForecastOut
-
-
-def duty_payload(result: SimulationResult, lead: float) -> dict[str, Any]:
+def duty_payload(result: SimulationResult, lead: float) -> DutyPayload:
     """The duty of one replayed trace: F_m (N), n_m (rpm), revolutions, duration (s)."""
     duty = life.duty_from_series(
         result.t, result.signal("F_a"), life.nut_speed_rpm(result.signal("v_L"), lead)
     )
-    return {
-        "F_m_N": duty.F_m,
-        "n_m_rpm": duty.n_m_rpm,
-        "revolutions": duty.revolutions,
-        "duration_s": duty.duration,
-    }
+    return DutyPayload(
+        F_m_N=duty.F_m,
+        n_m_rpm=duty.n_m_rpm,
+        revolutions=duty.revolutions,
+        duration_s=duty.duration,
+    )
 
 
 @dataclass(frozen=True)
@@ -168,10 +80,11 @@ def duty_records(session: Session, axis_id: int) -> list[DutyRecord]:
     ).all()
     out = []
     for r in rows:
-        p = r.payload
-        if not all(isinstance(p.get(k), int | float) for k in ("F_m_N", "n_m_rpm")):
+        try:
+            p = DutyPayload.model_validate(r.payload)
+        except ValidationError:  # a duty stored without its numbers: no duty to count
             continue
-        duty = life.Duty(p["F_m_N"], p["n_m_rpm"], p["revolutions"], p["duration_s"])
+        duty = life.Duty(p.F_m_N, p.n_m_rpm, p.revolutions, p.duration_s)
         out.append(DutyRecord(r.id, _utc(r.recorded_at or r.received_at), duty))
     return sorted(out, key=lambda d: (d.start, d.upload_id))
 

@@ -11,8 +11,9 @@ from sqlalchemy import select
 from sqlalchemy.orm import defer
 
 from backend import units
-from backend.api.deps import ReadSessionDep, RowId
+from backend.api.deps import ReadSessionDep, RowId, UploadDep
 from backend.models import AERecordRow
+from backend.payloads.ae import AEFeaturesPayload, AEPositionOut, AESpectrumOut, AEWaveformOut
 from backend.services import ae_features, ae_waveform, rows
 from backend.storage import results
 from backend.storage.results import ResultKind
@@ -41,20 +42,19 @@ def _record(session: Any, upload_id: RowId, record: int, *, samples: bool = True
         raise HTTPException(404, str(exc)) from exc
 
 
-@router.get("/{upload_id}/features")
-def features(upload_id: RowId, session: ReadSessionDep) -> dict[str, Any]:
+@router.get("/{upload_id}/features", response_model=AEFeaturesPayload)
+def features(upload: UploadDep, session: ReadSessionDep) -> AEFeaturesPayload:
     """Per-record features: statistics (V, V^2 s, eu), 50 kHz band energies, hits."""
-    upload = rows.upload(session, upload_id)
-    payload = ae_features.features_payload(session, upload_id)
+    payload = ae_features.features_payload(session, upload.id)
     if payload is None:
         why = f": {upload.error}" if upload.error else ""
         raise HTTPException(
-            404, f"upload {upload_id} has no AE features (status {upload.status}){why}"
+            404, f"upload {upload.id} has no AE features (status {upload.status}){why}"
         )
     return payload
 
 
-@router.get("/{upload_id}/waveform")
+@router.get("/{upload_id}/waveform", response_model=AEWaveformOut)
 def waveform(
     upload_id: RowId,
     session: ReadSessionDep,
@@ -74,7 +74,7 @@ def waveform(
     )
 
 
-@router.get("/{upload_id}/spectrum")
+@router.get("/{upload_id}/spectrum", response_model=AESpectrumOut)
 def spectrum(
     upload_id: RowId, session: ReadSessionDep, record: RecordQ = 0, max_points: PointsQ = 4000
 ) -> dict[str, Any]:
@@ -84,7 +84,7 @@ def spectrum(
     return ae_waveform.cached_spectrum(rows.upload(session, upload_id), row, max_points)
 
 
-@router.get("/{upload_id}/ae-position")
+@router.get("/{upload_id}/ae-position", response_model=AEPositionOut)
 def ae_position(
     upload_id: RowId,
     session: ReadSessionDep,

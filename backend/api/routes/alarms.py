@@ -11,6 +11,7 @@ from backend.api.auth import RequireEngineer
 from backend.api.deps import DatabaseDep, ReadSessionDep, RowId
 from backend.api.routes.axis_health import alarm_view
 from backend.models import Alarm, Axis, Machine, utcnow
+from backend.payloads.alarms import AlarmWithAxisOut, FailureModeOut
 from backend.states import AlarmStatus
 from sim_core.failure_modes import FAILURE_MODES
 
@@ -21,7 +22,7 @@ def _view(alarm: Alarm, axis: Axis, machine: Machine) -> dict[str, Any]:
     return {**alarm_view(alarm), "machine": machine.name, "axis": axis.name}
 
 
-@router.get("/alarms")
+@router.get("/alarms", response_model=list[AlarmWithAxisOut])
 def list_alarms(
     session: ReadSessionDep,
     status: AlarmStatus | Literal["open"] | None = "open",
@@ -37,7 +38,7 @@ def list_alarms(
     return [_view(a, ax, m) for a, ax, m in rows]
 
 
-@router.get("/alarms/{alarm_id}")
+@router.get("/alarms/{alarm_id}", response_model=AlarmWithAxisOut)
 def get_alarm(alarm_id: RowId, session: ReadSessionDep) -> dict[str, Any]:
     row = session.execute(
         select(Alarm, Axis, Machine)
@@ -66,17 +67,21 @@ def _change(db: Any, alarm_id: RowId, status: AlarmStatus, by: str | None) -> di
         return get_alarm(alarm_id, session)
 
 
-@router.post("/alarms/{alarm_id}/ack", dependencies=[RequireEngineer])
+@router.post(
+    "/alarms/{alarm_id}/ack", response_model=AlarmWithAxisOut, dependencies=[RequireEngineer]
+)
 def acknowledge(alarm_id: RowId, db: DatabaseDep) -> dict[str, Any]:
     return _change(db, alarm_id, AlarmStatus.ACKNOWLEDGED, None)
 
 
-@router.post("/alarms/{alarm_id}/clear", dependencies=[RequireEngineer])
+@router.post(
+    "/alarms/{alarm_id}/clear", response_model=AlarmWithAxisOut, dependencies=[RequireEngineer]
+)
 def clear(alarm_id: RowId, db: DatabaseDep) -> dict[str, Any]:
     return _change(db, alarm_id, AlarmStatus.CLEARED, None)
 
 
-@router.get("/failure-modes")
+@router.get("/failure-modes", response_model=list[FailureModeOut])
 def failure_modes() -> list[dict[str, Any]]:
     """Table 8-2: each failure mode with the signals that detect it."""
     return [

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import shlex
-from datetime import timedelta
+from datetime import datetime, timedelta
 from typing import Any
 
 from fastapi import APIRouter, HTTPException, Request, Response
@@ -28,7 +28,55 @@ class LoginIn(BaseModel):
     password: str = Field(min_length=1, max_length=1024)
 
 
-@router.post("/auth/login")
+class SessionOut(BaseModel):
+    """A browser session started: who, and the CSRF token for state-changing requests."""
+
+    username: str
+    role: str
+    csrf_token: str
+
+
+class LoggedOut(BaseModel):
+    logged_out: bool
+
+
+class MeOut(BaseModel):
+    """The caller: a user's session, an API token, or the local viewer."""
+
+    name: str
+    role: str
+    kind: str = Field(description="session, token or local")
+    machines: list[str] | None = Field(description="a token's machine scope; null: all")
+    csrf_token: str | None = Field(description="a session's CSRF token, else null")
+
+
+class UserOut(BaseModel):
+    id: int
+    username: str
+    role: str
+    disabled: bool = False
+    created_at: datetime | None = None
+
+
+class TokenOut(BaseModel):
+    """An API token as listed (never the token itself: only its prefix)."""
+
+    id: int
+    name: str
+    prefix: str
+    role: str
+    machines: list[str] | None
+    created_at: datetime
+    expires_at: datetime | None
+    revoked_at: datetime | None
+    last_used_at: datetime | None
+
+
+class NewTokenOut(TokenOut):
+    token: str = Field(description="the token: shown this once, stored only as a hash")
+
+
+@router.post("/auth/login", response_model=SessionOut)
 def login(body: LoginIn, request: Request, db: DatabaseDep, settings: SettingsDep) -> Response:
     """Start a browser session: an HttpOnly, SameSite=Strict cookie (Secure over TLS) and
     the CSRF token to send as ``X-CSRF-Token`` on state-changing requests."""
@@ -79,7 +127,7 @@ def login(body: LoginIn, request: Request, db: DatabaseDep, settings: SettingsDe
     return response
 
 
-@router.post("/auth/logout")
+@router.post("/auth/logout", response_model=LoggedOut)
 def logout(request: Request, db: DatabaseDep) -> Response:
     cookie = request.cookies.get(SESSION_COOKIE)
     if cookie:
@@ -94,7 +142,7 @@ def logout(request: Request, db: DatabaseDep) -> Response:
     return response
 
 
-@router.get("/auth/me")
+@router.get("/auth/me", response_model=MeOut)
 def me(request: Request) -> dict[str, Any]:
     """The caller (401 without credentials); a session also gets its CSRF token back."""
     principal = authenticate(request)
@@ -160,7 +208,7 @@ def create_user(db: Any, username: str, password: str, role: str) -> dict[str, A
         return {"id": user.id, "username": user.username, "role": user.role}
 
 
-@router.get("/users")
+@router.get("/users", response_model=list[UserOut])
 def list_users(_: Admin, db: DatabaseDep) -> list[dict[str, Any]]:
     with db.read() as session:
         return [
@@ -175,7 +223,7 @@ def list_users(_: Admin, db: DatabaseDep) -> list[dict[str, Any]]:
         ]
 
 
-@router.post("/users", status_code=201)
+@router.post("/users", status_code=201, response_model=UserOut, response_model_exclude_unset=True)
 def add_user(body: UserIn, _: Admin, db: DatabaseDep) -> dict[str, Any]:
     try:
         return create_user(db, body.username, body.password, body.role)
@@ -217,20 +265,20 @@ def token_view(t: ApiToken) -> dict[str, Any]:
     }
 
 
-@router.get("/tokens")
+@router.get("/tokens", response_model=list[TokenOut])
 def list_tokens(_: Admin, db: DatabaseDep) -> list[dict[str, Any]]:
     with db.read() as session:
         return [token_view(t) for t in session.scalars(select(ApiToken).order_by(ApiToken.id))]
 
 
-@router.post("/tokens", status_code=201)
+@router.post("/tokens", status_code=201, response_model=NewTokenOut)
 def add_token(body: TokenIn, _: Admin, db: DatabaseDep) -> dict[str, Any]:
     """A new token; the response is the only time the token itself is shown."""
     view, token = create_token(db, body.role, body.machines, body.name, body.expires_days)
     return {**view, "token": token}
 
 
-@router.delete("/tokens/{token_id}")
+@router.delete("/tokens/{token_id}", response_model=TokenOut)
 def revoke_token(token_id: RowId, _: Admin, db: DatabaseDep) -> dict[str, Any]:
     with db.write() as session:
         row = session.get(ApiToken, token_id)

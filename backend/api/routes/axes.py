@@ -6,13 +6,13 @@ from datetime import datetime
 from typing import Any, Literal
 
 from fastapi import APIRouter, HTTPException, Request
-from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
 from sqlalchemy import select
 
 from backend.api.auth import RequireEngineer
 from backend.api.deps import AxisDep, DatabaseDep, ReadSessionDep, RowIdField
-from backend.models import Job, ParameterSet, Upload
+from backend.jobs import runner
+from backend.models import ParameterSet, Upload
 from backend.services import references, rows
 from backend.states import JobKind, JobStatus
 from sim_core import model_parameters, with_overrides
@@ -86,10 +86,22 @@ class ParameterHistoryOut(BaseModel):
     sets: list[ParameterSetOut]
 
 
-@router.post("/{machine}/{axis}/calibrate", status_code=202, dependencies=[RequireEngineer])
+class JobQueued(BaseModel):
+    """A job put in the queue (follow it with GET /uploads/{id} or GET /jobs)."""
+
+    job_id: int
+    status: JobStatus
+
+
+@router.post(
+    "/{machine}/{axis}/calibrate",
+    status_code=202,
+    response_model=JobQueued,
+    dependencies=[RequireEngineer],
+)
 def calibrate(
     machine: str, axis: str, body: CalibrateIn, request: Request, db: DatabaseDep
-) -> JSONResponse:
+) -> JobQueued:
     """Queue a calibration of the axis's model to a trace upload; returns the job."""
     with db.write() as session:
         row = rows.axis_named(session, machine, axis)
@@ -114,14 +126,13 @@ def calibrate(
                 raise HTTPException(
                     422, f"params: unknown parameter(s) {', '.join(unknown)} for axis {axis}"
                 )
-        job = Job(
-            upload_id=upload.id, kind=JobKind.CALIBRATE, args=body.model_dump(exclude={"upload_id"})
+        job = runner.enqueue(
+            session, upload.id, JobKind.CALIBRATE, body.model_dump(exclude={"upload_id"})
         )
-        session.add(job)
         session.flush()
         job_id = job.id
     request.app.state.runner.wake()
-    return JSONResponse({"job_id": job_id, "status": JobStatus.QUEUED}, status_code=202)
+    return JobQueued(job_id=job_id, status=JobStatus.QUEUED)
 
 
 @router.get("/{machine}/{axis}/parameters", response_model=ParameterHistoryOut)
@@ -156,7 +167,12 @@ class ParameterSetIn(BaseModel):
     reference: bool = Field(False, description="make it the axis's reference model")
 
 
-@router.post("/{machine}/{axis}/parameters", status_code=201, dependencies=[RequireEngineer])
+@router.post(
+    "/{machine}/{axis}/parameters",
+    status_code=201,
+    response_model=ParameterSetOut,
+    dependencies=[RequireEngineer],
+)
 def save_parameters(
     machine: str, axis: str, body: ParameterSetIn, db: DatabaseDep
 ) -> ParameterSetOut:

@@ -14,6 +14,8 @@ from backend import units
 from backend.api.auth import RequireEngineer
 from backend.api.deps import AxisDep, DatabaseDep, ReadSessionDep, RowId, RowIdField
 from backend.models import Alarm, AlarmRules, Baseline, SensorCheck, Upload, utcnow
+from backend.payloads.alarms import AlarmRulesOut, SensorStateOut
+from backend.payloads.health import AxisHealthOut, BaselineOut, TrendsOut
 from backend.services import alarm_rules, alarms, baselines, health, life, rows
 from backend.states import AlarmStatus
 from backend.storage.results import ResultKind
@@ -53,7 +55,7 @@ def baseline_view(b: Baseline) -> dict[str, Any]:
     }
 
 
-@router.get("/health")
+@router.get("/health", response_model=AxisHealthOut)
 def axis_health(row: AxisDep, session: ReadSessionDep) -> dict[str, Any]:
     """Current class (of the newest assessed record), its load factor with uncertainty and
     exceedance probabilities, open alarms, sensor health, and the two lives: fatigue life
@@ -93,11 +95,11 @@ def axis_health(row: AxisDep, session: ReadSessionDep) -> dict[str, Any]:
         "alarms": [alarm_view(a) for a in open_alarms],
         "sensor": alarms.sensor_state(session, row.id),
         # two named lives: ISO 3408-5 fatigue and the AE wear forecast, RUL from the request
-        "life": life.summary(session, row, points, now=utcnow()).model_dump(mode="json"),
+        "life": life.summary(session, row, points, now=utcnow()),
     }
 
 
-@router.get("/trends")
+@router.get("/trends", response_model=TrendsOut)
 def trends(
     row: AxisDep,
     session: ReadSessionDep,
@@ -162,7 +164,7 @@ class BaselineIn(BaseModel):
     direction: Literal["+", "-"] | None = None
 
 
-@router.get("/baselines")
+@router.get("/baselines", response_model=list[BaselineOut])
 def list_baselines(row: AxisDep, session: ReadSessionDep) -> list[dict[str, Any]]:
     made = session.scalars(
         select(Baseline)
@@ -172,7 +174,9 @@ def list_baselines(row: AxisDep, session: ReadSessionDep) -> list[dict[str, Any]
     return [baseline_view(b) for b in made]
 
 
-@router.post("/baselines", status_code=201, dependencies=[RequireEngineer])
+@router.post(
+    "/baselines", status_code=201, response_model=BaselineOut, dependencies=[RequireEngineer]
+)
 def create_baseline(machine: str, axis: str, body: BaselineIn, db: DatabaseDep) -> dict[str, Any]:
     """A baseline from chosen healthy AE uploads; every AE upload of the axis is re-assessed."""
     with db.write() as session:
@@ -186,7 +190,9 @@ def create_baseline(machine: str, axis: str, body: BaselineIn, db: DatabaseDep) 
     return view
 
 
-@router.delete("/baselines/{baseline_id}", dependencies=[RequireEngineer])
+@router.delete(
+    "/baselines/{baseline_id}", response_model=BaselineOut, dependencies=[RequireEngineer]
+)
 def retire_baseline(machine: str, axis: str, baseline_id: RowId, db: DatabaseDep) -> dict[str, Any]:
     """Retire a baseline (kept for provenance, no longer matched)."""
     with db.write() as session:
@@ -205,12 +211,12 @@ def reassess(db: Any, axis_id: int) -> None:
     alarms.evaluate(db, axis_id)
 
 
-@router.get("/alarm-rules")
+@router.get("/alarm-rules", response_model=AlarmRulesOut)
 def get_rules(row: AxisDep, session: ReadSessionDep) -> dict[str, Any]:
     return alarms.rules_for(session, row.id).as_dict()
 
 
-@router.put("/alarm-rules", dependencies=[RequireEngineer])
+@router.put("/alarm-rules", response_model=AlarmRulesOut, dependencies=[RequireEngineer])
 def put_rules(
     machine: str, axis: str, body: dict[str, dict[str, Any]], db: DatabaseDep
 ) -> dict[str, Any]:
@@ -243,10 +249,15 @@ class SensorCheckIn(BaseModel):
     recorded_at: datetime | None = None
 
 
-@router.post("/sensor-checks", status_code=201, dependencies=[RequireEngineer])
+@router.post(
+    "/sensor-checks",
+    status_code=201,
+    response_model=SensorStateOut,
+    dependencies=[RequireEngineer],
+)
 def add_sensor_check(
     machine: str, axis: str, body: SensorCheckIn, db: DatabaseDep
-) -> dict[str, Any]:
+) -> dict[str, Any] | None:
     """Record a pencil-lead-break check; returns the sensor's updated health."""
     with db.write() as session:
         row = rows.axis_named(session, machine, axis)
@@ -261,4 +272,4 @@ def add_sensor_check(
         )
         session.flush()
         state = alarms.sensor_state(session, row.id)
-    return state or {}
+    return state

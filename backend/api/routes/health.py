@@ -13,7 +13,11 @@ from backend.api.schemas import HealthOut
 router = APIRouter(tags=["health"])
 
 
-@router.get("/health", response_model=HealthOut)
+@router.get(
+    "/health",
+    response_model=HealthOut,
+    responses={503: {"model": HealthOut, "description": "the database does not answer"}},
+)
 def health(db: DatabaseDep) -> HealthOut | JSONResponse:
     try:
         with db.read() as session:

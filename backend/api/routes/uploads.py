@@ -31,6 +31,7 @@ from backend.db import Database
 from backend.ingest.errors import IngestError
 from backend.jobs import runner
 from backend.models import Axis, Job, Machine, ParameterSet, Signal, Upload
+from backend.payloads.comparison import ComparisonOut
 from backend.services import (
     alarms,
     audit,
@@ -222,7 +223,7 @@ def list_uploads(
     machine: str | None = None,
     axis: str | None = None,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Annotated[int, Query(ge=0, le=2**63 - 1)] = 0,  # SQLite's 64-bit INTEGER
 ) -> list[UploadOut]:
     """Newest first."""
     query = select(Upload).options(joinedload(Upload.machine), joinedload(Upload.axis))
@@ -357,7 +358,14 @@ def _signal_out(row: Signal) -> SignalOut:
     )
 
 
-@router.get("/{upload_id}/comparison", dependencies=[RequireViewer])
+# exclude_unset: a comparison's optional fields it does not have (no gantry partner: no
+# skew_partner) stay out of the answer, as they are out of the stored JSON
+@router.get(
+    "/{upload_id}/comparison",
+    response_model=ComparisonOut,
+    response_model_exclude_unset=True,
+    dependencies=[RequireViewer],
+)
 def get_comparison(
     upload_id: RowId,
     session: ReadSessionDep,
@@ -378,14 +386,14 @@ def get_comparison(
         "created_at": result.created_at.isoformat(),
         "metrics": result.payload,
         "signals": series,
-        "limits": _limits(session, upload, result.payload),
+        "limits": _limits(session, upload, result.payload.get("units") or {}),
     }
 
 
-def _limits(session: Session, upload: Upload, payload: dict[str, Any]) -> dict[str, Any] | None:
+def _limits(session: Session, upload: Upload, units: dict[str, str]) -> dict[str, Any] | None:
     if upload.axis_id is None:
         return None
-    return alarms.residual_limits(session, upload.axis_id, payload.get("units") or {})
+    return alarms.residual_limits(session, upload.axis_id, units)
 
 
 def _series_json(
@@ -410,7 +418,12 @@ class CompareIn(BaseModel):
     max_points: int = Field(2000, ge=2, le=20_000)
 
 
-@router.post("/{upload_id}/compare", dependencies=[RequireEngineer])
+@router.post(
+    "/{upload_id}/compare",
+    response_model=ComparisonOut,
+    response_model_exclude_unset=True,
+    dependencies=[RequireEngineer],
+)
 def compare_now(upload_id: RowId, body: CompareIn, session: ReadSessionDep) -> dict[str, Any]:
     """Re-run the comparison now with edited parameters (the parameter editor's "re-run");
     the same shape as GET .../comparison, not stored."""
@@ -429,12 +442,13 @@ def compare_now(upload_id: RowId, body: CompareIn, session: ReadSessionDep) -> d
         r = comparison.run(data, references.edited(ref, body.overrides), axis.name)
     except (ValueError, SimulationError) as exc:
         raise HTTPException(422, str(exc)) from exc
+    r.payload.overrides = body.overrides
     return {
         "upload_id": upload_id,
         "created_at": None,
-        "metrics": {**r.payload, "overrides": body.overrides},
+        "metrics": r.payload,
         "signals": _series_json(comparison.series(r), body.max_points),
-        "limits": _limits(session, upload, r.payload),
+        "limits": _limits(session, upload, r.payload.units),
     }
 
 

@@ -185,13 +185,61 @@ class HealthIn(BaseModel):
     classes: dict[str, Literal["smooth", "normal", "elevated", "high_wear", "unknown"]]
 
 
-@router.get("")
+class RecordingOut(BaseModel):
+    """A recorded motion (a ``.viser`` file) and where the client plays it from."""
+
+    name: str
+    label: str
+    duration_s: float
+    frames: int
+    size_bytes: int
+    created_at: str = Field(description="ISO 8601, UTC")
+    url: str = Field(description="the file (GET)")
+    player_url: str = Field(description="the viser client playing it")
+
+
+class AnimationOut(BaseModel):
+    label: str
+    duration_s: float
+    axes: list[str]
+    n: int = Field(description="samples of the motion")
+    ae_hits: int
+
+
+class PlaybackOut(BaseModel):
+    playing: bool
+    t_s: float = Field(description="scene clock, s")
+    speed: float = Field(description="factor of real time")
+
+
+class ViewerStateOut(BaseModel):
+    """The scene: its nodes, the loaded motion, the playback clock and the current pose."""
+
+    running: bool
+    port: int | None
+    viser_version: str
+    nodes: list[str]
+    gantry_nodes: list[str]
+    health: dict[str, str] = Field(description="linear axis -> health class")
+    animation: AnimationOut | None
+    playback: PlaybackOut
+    pose: dict[str, float] = Field(description="axis -> position, m | rad")
+    frames_sent: int
+
+
+class ShownOut(ViewerStateOut):
+    """The scene after a motion was loaded, with its recording when one was made."""
+
+    recording: RecordingOut | None = None
+
+
+@router.get("", response_model=ViewerStateOut)
 def viewer_state(viewer: ViewerDep) -> dict[str, Any]:
     """The scene: its nodes, the loaded motion, the playback clock and the current pose (SI)."""
     return viewer.state()
 
 
-@router.post("/trace")
+@router.post("/trace", response_model=ShownOut, response_model_exclude_unset=True)
 def load_trace(body: TraceLoad, db: DatabaseDep, viewer: ViewerDep) -> dict[str, Any]:
     """Move the axes as a stored trace recorded them (best position signal per axis)."""
     with db.read() as session:
@@ -210,7 +258,7 @@ def load_trace(body: TraceLoad, db: DatabaseDep, viewer: ViewerDep) -> dict[str,
     return _show(viewer, animation, body.record, body.play, f"upload-{body.upload_id}")
 
 
-@router.post("/animation")
+@router.post("/animation", response_model=ShownOut, response_model_exclude_unset=True)
 def load_animation(body: AnimationLoad, viewer: ViewerDep) -> dict[str, Any]:
     """Move the axes along given columns, e.g. a ``POST /simulate`` result converted to SI."""
     unknown = sorted(set(body.axes) - set(AXES))
@@ -232,14 +280,14 @@ def load_animation(body: AnimationLoad, viewer: ViewerDep) -> dict[str, Any]:
     return _show(viewer, animation, body.record, body.play, body.label)
 
 
-@router.post("/playback")
+@router.post("/playback", response_model=ViewerStateOut)
 def playback(body: PlaybackIn, viewer: ViewerDep) -> dict[str, Any]:
     """Play, pause, scrub (``t_s``) and speed (factor) of the shared scene clock."""
     viewer.control(playing=body.playing, t_s=body.t_s, speed=body.speed)
     return viewer.state()
 
 
-@router.post("/health")
+@router.post("/health", response_model=ViewerStateOut)
 def health_colours(body: HealthIn, viewer: ViewerDep) -> dict[str, Any]:
     """Colour the ballscrews by health class (from the health API of each axis)."""
     unknown = sorted(set(body.classes) - set(LINEAR_AXES))
@@ -249,7 +297,7 @@ def health_colours(body: HealthIn, viewer: ViewerDep) -> dict[str, Any]:
     return viewer.state()
 
 
-@router.get("/recordings")
+@router.get("/recordings", response_model=list[RecordingOut])
 def list_recordings(viewer: ViewerDep) -> list[dict[str, Any]]:
     """Recorded motions, newest first, each with the URL the viser client plays it from."""
     return [
@@ -262,7 +310,11 @@ def list_recordings(viewer: ViewerDep) -> list[dict[str, Any]]:
     ]
 
 
-@router.get("/recordings/{name}")
+@router.get(
+    "/recordings/{name}",
+    response_class=FileResponse,
+    responses={200: {"content": {"application/octet-stream": {}}, "description": "a .viser file"}},
+)
 def get_recording(name: str, viewer: ViewerDep) -> FileResponse:
     path = viewer.recording_path(name)
     if path is None:
