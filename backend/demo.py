@@ -1,31 +1,44 @@
 """The demo machine and its demo data, made by our own code and labelled as such.
 
 ``axiswatch serve --demo`` installs the GEISS 5-axis gantry mill with its six axes and a
-few generated uploads. Every generated upload carries ``is_demo=True``, the label
-:data:`DEMO_LABEL` and a file name starting with ``DEMO-``, so no one mistakes it for
-a measurement. Installing twice changes nothing (the content is deterministic and
-deduplicated by SHA-256).
+year of generated uploads (:mod:`backend.demo_plan`: the stories; :mod:`backend.demo_traces`
+and :mod:`backend.demo_ae`: the files). Every generated upload carries ``is_demo=True``, the
+label :data:`DEMO_LABEL` and a file name starting with ``DEMO-``, so no one mistakes it for
+a measurement. The files go through the same path as a user's upload, and the jobs an
+engineer would start (calibrations, baselines) are queued after them: comparisons,
+calibrations, health and alarms all come out of the real pipeline.
+
+The machine is created before the server answers; the files are generated and stored by a
+background thread (:class:`Seeding`, progress in the log and in :data:`SEEDING`), so the
+dashboard is up at once and fills as the job runner works through the year. Installing
+twice changes nothing (the content is deterministic and deduplicated by SHA-256).
 """
 
 from __future__ import annotations
 
-import io
+import contextlib
 import logging
 import math
-from datetime import UTC, datetime
+import threading
+import time
+from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
 from sqlalchemy import select
 
 from backend import units
 from backend.db import Database
-from backend.demo_traces import simulated_trace_xml
-from backend.models import Axis, Job, Machine
+from backend.demo_ae import ae_capture_csv
+from backend.demo_plan import DemoItem, plan
+from backend.jobs import runner
+from backend.models import Axis, Job, Machine, Upload
 from backend.services import uploads
 from backend.settings import Settings
+from backend.states import JobKind
 from sim_core import templates
 from sim_core.machines import GANTRY_AXES, GEISS_AXES
+
+__all__ = ["DEMO_LABEL", "MACHINE_NAME", "SEEDING", "ae_capture_csv", "geiss_axes", "install"]
 
 log = logging.getLogger(__name__)
 
@@ -76,12 +89,27 @@ def geiss_axes() -> list[Axis]:
     return rows
 
 
-def install(db: Database, settings: Settings) -> None:
-    """Create the GEISS machine (if absent) and store the demo uploads (if absent).
+@dataclass
+class Seeding:
+    """Progress of storing the demo files: ``done`` of ``total``, finished or failed."""
 
-    The healthy Y1 trace is calibrated as Y1's reference model (a queued job), so the
-    later "worn" trace is compared against it and its re-fit shows the friction drift.
-    """
+    total: int = 0
+    done: int = 0
+    created: int = 0
+    finished: bool = False
+    error: str | None = None
+    seconds: float = 0.0
+
+
+SEEDING = Seeding()
+"""The progress of this process's demo seeding (the log says the same)."""
+
+
+def install(
+    db: Database, settings: Settings, *, background: bool = True
+) -> threading.Thread | None:
+    """Create the GEISS machine (if absent); then store the demo files (if absent), in a
+    background thread unless ``background`` is False. Returns the thread, if one runs."""
     with db.write() as session:
         if session.scalar(select(Machine).where(Machine.name == MACHINE_NAME)) is None:
             machine = Machine(
@@ -95,24 +123,124 @@ def install(db: Database, settings: Settings) -> None:
             session.add(machine)
             log.info("created demo machine %s with axes %s", MACHINE_NAME, ", ".join(GEISS_AXES))
     if not settings.demo_uploads:
+        return None
+    if not background:
+        seed(db, settings)
+        return None
+    thread = threading.Thread(
+        target=_seed_quietly, args=(db, settings), name="axiswatch-demo-seeding", daemon=True
+    )
+    thread.start()
+    return thread
+
+
+def _seed_quietly(db: Database, settings: Settings) -> None:
+    """The background thread: a failure is logged (by :func:`seed`) and ends the thread."""
+    with contextlib.suppress(Exception):  # seed() logged it with its traceback
+        seed(db, settings)
+
+
+def seed(db: Database, settings: Settings, progress: Seeding = SEEDING) -> Seeding:
+    """Store every demo file of :func:`backend.demo_plan.plan` in recording order and
+    queue the jobs that follow each; progress in ``progress`` and the log."""
+    start = time.monotonic()
+    items = plan()
+    progress.total, progress.done, progress.created = len(items), 0, 0
+    progress.finished, progress.error = False, None
+    ids = _stored_before(db)
+    try:
+        for item in items:
+            if item.filename in ids:  # stored by an earlier start: not made again
+                _queue(db, item, ids[item.filename], ids, only_missing=True)
+                created = False
+            else:
+                created = _store(db, settings, item, ids)
+            progress.done += 1
+            progress.created += created
+            if progress.done % 20 == 0 or progress.done == progress.total:
+                log.info("demo data: %d of %d files stored", progress.done, progress.total)
+    except Exception as exc:  # a demo that cannot be made is logged, the server runs on
+        progress.error = f"{type(exc).__name__}: {exc}"
+        log.exception("demo data: stopped after %d of %d files", progress.done, progress.total)
+        raise
+    finally:
+        progress.seconds = time.monotonic() - start
+        progress.finished = True
+    log.info(
+        "demo data: %d file(s) stored (%d new), labelled %r, in %.1f s",
+        progress.done,
+        progress.created,
+        DEMO_LABEL,
+        progress.seconds,
+    )
+    return progress
+
+
+def _store(db: Database, settings: Settings, item: DemoItem, ids: dict[str, int]) -> bool:
+    """Store one demo file (as an upload of its axis; a gantry trace also as its partner
+    side's upload) and, when it is new, queue its follow-up jobs."""
+    meta = uploads.UploadMeta(
+        machine=MACHINE_NAME,
+        axis=item.axis,
+        direction=item.direction,
+        feed_m_s=units.m_s(item.feed_mm_min) if item.feed_mm_min else None,
+        recorded_at=item.when,
+        label=DEMO_LABEL,
+        is_demo=True,
+        options=dict(item.options),
+    )
+    stored = uploads.store_bytes(
+        db, settings.spool_dir, item.make(), item.filename, meta,
+        chunk_bytes=settings.blob_chunk_bytes,
+    )  # fmt: skip
+    ids[item.filename] = stored.upload_id
+    if stored.created:
+        _queue(db, item, stored.upload_id, ids)
+    return stored.created
+
+
+def _queue(
+    db: Database, item: DemoItem, upload_id: int, ids: dict[str, int], *, only_missing: bool = False
+) -> None:
+    """Queue the jobs that follow a demo file (``only_missing``: those a stop between
+    storing the file and queueing them left out)."""
+    if not item.jobs:
         return
-    created = 0
-    ids: dict[str, int] = {}
-    for filename, content, meta, after in demo_uploads():
-        stored = uploads.store_bytes(
-            db, settings.spool_dir, content, filename, meta, chunk_bytes=settings.blob_chunk_bytes
-        )
-        upload_id, new = stored.upload_id, stored.created
-        ids[filename] = upload_id
-        created += new
-        if new and after:
-            with db.write() as session:
-                session.add_all(
-                    Job(upload_id=upload_id, kind=kind, args=_resolve(args, ids))
-                    for kind, args in after
-                )
-    if created:
-        log.info("stored %d demo upload(s), labelled %r", created, DEMO_LABEL)
+    with db.write() as session:
+        by_axis = _uploads_by_axis(session, upload_id)
+        for axis, kind, args in item.jobs:
+            target = by_axis[axis]
+            if only_missing and session.scalar(
+                select(Job.id).where(Job.upload_id == target, Job.kind == kind).limit(1)
+            ):
+                continue
+            runner.enqueue(session, target, JobKind(kind), _resolve(args, ids))
+
+
+def _stored_before(db: Database) -> dict[str, int]:
+    """File name -> upload id of the demo files stored by an earlier start."""
+    with db.read() as session:
+        rows = session.execute(
+            select(Upload.original_filename, Upload.id)
+            .join(Machine, Upload.machine_id == Machine.id)
+            .where(
+                Machine.name == MACHINE_NAME,
+                Upload.is_demo.is_(True),
+                Upload.source_upload_id.is_(None),
+            )
+        ).all()
+    return {name: uid for name, uid in rows if name}
+
+
+def _uploads_by_axis(session: Any, upload_id: int) -> dict[str, int]:
+    """Axis name -> upload id of a stored file: the upload itself and the further axes'
+    uploads made from the same trace."""
+    rows = session.execute(
+        select(Upload.id, Axis.name)
+        .join(Axis, Upload.axis_id == Axis.id)
+        .where((Upload.id == upload_id) | (Upload.source_upload_id == upload_id))
+    ).all()
+    return {name: uid for uid, name in rows}
 
 
 def _resolve(args: dict[str, Any], ids: dict[str, int]) -> dict[str, Any]:
@@ -121,112 +249,3 @@ def _resolve(args: dict[str, Any], ids: dict[str, int]) -> dict[str, Any]:
         return args
     rest = {k: v for k, v in args.items() if k != "upload_names"}
     return {**rest, "upload_ids": [ids[n] for n in args["upload_names"]]}
-
-
-# Friction raised 30 % (Coulomb, static and viscous): the wear the worn demo trace shows.
-WORN_FRICTION = {"F_c": 150.0 * 1.3, "F_s": 195.0 * 1.3, "sigma": 200.0 * 1.3}
-
-DemoFile = tuple[str, bytes, uploads.UploadMeta, list[tuple[str, dict[str, Any]]]]
-
-
-def demo_uploads() -> list[DemoFile]:
-    """The generated demo files in upload order: (file name, content, metadata, jobs to
-    queue after it)."""
-    files: list[DemoFile] = []
-    traces: list[tuple[str, datetime, dict[str, float], int, list[tuple[str, dict[str, Any]]]]] = [
-        (
-            "DEMO-Y1_reference_healthy_trace.xml",
-            datetime(2026, 1, 12, 9, 30, tzinfo=UTC),
-            {},
-            1,
-            [("calibrate", {"reference": True, "name": "Y1 reference (demo data, healthy)"})],
-        ),
-        (
-            "DEMO-Y1_after_6_months_friction_up_30pct_trace.xml",
-            datetime(2026, 7, 13, 9, 30, tzinfo=UTC),
-            WORN_FRICTION,
-            2,
-            [("calibrate", {"reference": False, "name": "Y1 drift fit (demo data, worn)"})],
-        ),
-    ]
-    for name, when, overrides, seed, after in traces:
-        xml = simulated_trace_xml("Y1", overrides=overrides, seed=seed, start_time=when)
-        files.append((name, xml, _y1_meta(when), after))
-    files += ae_series()
-    y2 = uploads.UploadMeta(
-        machine=MACHINE_NAME,
-        axis="Y2",
-        direction="-",
-        feed_m_s=units.m_s(20000.0),
-        label=DEMO_LABEL,
-        is_demo=True,
-        recorded_at=datetime(2026, 3, 2, 10, 0, tzinfo=UTC),
-    )
-    files.append(("DEMO-Y2_minus_20000mm_min_AE.csv", ae_capture_csv(20000, 2), y2, []))
-    return files
-
-
-# Y1+ at 10000 mm/min over 2026: three healthy captures in January make the baseline, then
-# one a month with the AE level rising as the nut wears (factor x baseline noise). Chosen
-# to pass 2x in spring and 3x in late summer: the dashboard shows the trend, an "elevated"
-# warning, and a forecast of when 5x (high wear) will be reached.
-WEAR = (1.3, 1.6, 2.0, 2.4, 2.9, 3.3, 3.7, 4.0, 4.3, 4.6)
-
-
-def ae_series() -> list[DemoFile]:
-    files: list[DemoFile] = []
-    healthy = [f"DEMO-Y1_plus_10000mm_min_AE_2026-01-{day:02d}.csv" for day in (13, 20, 27)]
-    for k, name in enumerate(healthy):
-        when = datetime(2026, 1, 13 + 7 * k, 8, 0, tzinfo=UTC)
-        after: list[tuple[str, dict[str, Any]]] = []
-        if k == len(healthy) - 1:  # once all three are in: the baseline, from their features
-            after = [("baseline", {"upload_names": healthy})]
-        files.append((name, ae_capture_csv(10000, 10 + k), _y1_meta(when), after))
-    for month, factor in enumerate(WEAR, start=2):
-        when = datetime(2026, month, 15, 8, 0, tzinfo=UTC)
-        name = f"DEMO-Y1_plus_10000mm_min_AE_{when:%Y-%m-%d}.csv"
-        files.append((name, ae_capture_csv(10000, 20 + month, wear=factor), _y1_meta(when), []))
-    return files
-
-
-def _y1_meta(when: datetime) -> uploads.UploadMeta:
-    """Y1, direction +, 10000 mm/min: how every demo trace and Y1 capture was taken."""
-    return uploads.UploadMeta(
-        machine=MACHINE_NAME,
-        axis="Y1",
-        direction="+",
-        feed_m_s=units.m_s(10000.0),
-        recorded_at=when,
-        label=DEMO_LABEL,
-        is_demo=True,
-    )
-
-
-def ae_capture_csv(
-    feed_mm_min: float, seed: int, *, wear: float = 1.0, fs: float = 1e6, n: int = 32768
-) -> bytes:
-    """A synthetic AE record in the TiePie Multi Channel CSV layout (``key;value`` header,
-    then time and channel columns, semicolon separated).
-
-    Background: white noise whose RMS follows the Table 7-3 trend (0.004 V at 10000 mm/min,
-    rising about linearly with feed) times ``wear``, plus a few decaying 150 kHz bursts
-    standing in for ball-pass events. Invented numbers with a realistic shape; labelled
-    demo data.
-    """
-    rng = np.random.default_rng(seed)
-    t = np.arange(n) / fs
-    rms = 0.004 * max(feed_mm_min / 10000.0, 0.5) * wear
-    x = rng.normal(0.0, rms, n)
-    for t0 in rng.uniform(0.1 * n / fs, 0.9 * n / fs, 4):
-        tau = t - t0
-        burst = np.where(tau >= 0, np.exp(-np.clip(tau, 0, None) / 40e-6), 0.0)
-        x += 8 * rms * burst * np.sin(2 * np.pi * 150e3 * tau)
-    out = io.StringIO()
-    out.write("DEMO DATA;generated by AxisWatch, not a measurement\n")
-    out.write("Instrument;TiePie Handyscope HS4 (simulated)\n")
-    out.write(f"Sample frequency;{fs:.0f} Hz\n")
-    out.write(f"Record length;{n}\n")
-    out.write("Time (s);Ch1 (V)\n")
-    for ti, xi in zip(t, x, strict=True):
-        out.write(f"{ti:.7f};{xi:.6e}\n")
-    return out.getvalue().encode()

@@ -168,8 +168,35 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
         demo_uploads=True,
         env={"AXISWATCH_LOGIN_RATE_PER_MINUTE": "10000"},
     )
+    try:
+        wait_for_demo(srv)
+    except BaseException:
+        srv.stop()
+        raise
     yield srv
     srv.stop()
+
+
+def wait_for_demo(server: Server, timeout_s: float = 900.0) -> None:
+    """Block until the server's demo year is stored (a background thread of the server) and
+    every job has run, so tests see the whole demo and their own uploads queue behind
+    nothing."""
+    from backend.demo_plan import expected_uploads
+
+    expected = expected_uploads()
+    deadline = time.monotonic() + timeout_s
+    with server.client() as c:
+        while time.monotonic() < deadline:
+            demo = [
+                u for u in c.get("/api/v1/uploads", params={"limit": 1000}).json() if u["is_demo"]
+            ]
+            jobs = c.get("/api/v1/jobs", params={"limit": 1000}).json()
+            if len(demo) >= expected and not any(
+                j["status"] in ("queued", "processing") for j in jobs
+            ):
+                return
+            time.sleep(1.0)
+    raise RuntimeError(f"the demo was not seeded and processed in {timeout_s} s:\n{server.log()}")
 
 
 @pytest.fixture()
@@ -227,5 +254,10 @@ def pg_server(tmp_path_factory: pytest.TempPathFactory, pg_url: str) -> Iterator
         demo_uploads=True,
         env={"AXISWATCH_DATABASE_URL": pg_url, "AXISWATCH_LOGIN_RATE_PER_MINUTE": "10000"},
     )
+    try:
+        wait_for_demo(srv)
+    except BaseException:
+        srv.stop()
+        raise
     yield srv
     srv.stop()

@@ -53,8 +53,22 @@ def ready(server: Server, page: Any) -> Any:
     return page
 
 
+# The words for every upload kind (backend.ingest.sniff's KINDS), as a person reads them.
+KIND_WORDS = {
+    "tiepie_csv": "TiePie CSV",
+    "sinumerik_trace": "SINUMERIK trace",
+    "csv_trace": "CSV trace",
+    "mat": "MATLAB .mat",
+    "tdms": "NI TDMS",
+    "vallen_tradb": "Vallen waveforms (.tradb)",
+    "vallen_pridb": "Vallen hits (.pridb)",
+    "wav": "WAV audio",
+    "npy": "NumPy .npy",
+}
+
+
 def _kind_words(kind: str) -> str:
-    return {"tiepie_csv": "TiePie CSV", "sinumerik_trace": "SINUMERIK trace"}.get(kind, kind)
+    return KIND_WORDS.get(kind, kind)
 
 
 def test_overview_names_the_two_lives_and_shows_numbers_at_their_precision(
@@ -69,11 +83,12 @@ def test_overview_names_the_two_lives_and_shows_numbers_at_their_precision(
     legend = pg.locator("#life-legend").inner_text()
     assert "Fatigue life (ISO 3408-5, L10)" in legend and "90 %" in legend
     assert "Wear forecast (AE to 5x)" in legend and "calendar time" in legend
-    cell = pg.locator("table.axes tr[data-axis='Y1'] td.fatigue-life").inner_text()
+    y1 = "table.axes[data-machine='GEISS'] tr[data-axis='Y1']"  # other tests' machines have Y1
+    cell = pg.locator(f"{y1} td.fatigue-life").inner_text()
     years = fatigue["L_h"] / (24 * 365.25)
     shown = f"{float(f'{years:.3g}'):,.0f}" if years >= 100 else f"{float(f'{years:.3g}'):g}"
     assert f"≈ {shown} years at 24 h a day" in cell, (cell, years)
-    wear = pg.locator("table.axes tr[data-axis='Y1'] td.wear-forecast").inner_text()
+    wear = pg.locator(f"{y1} td.wear-forecast").inner_text()
     assert "wear RUL" in wear or "overdue" in wear, wear
     main = pg.locator("main").inner_text()
     assert not EXPONENT.search(main), EXPONENT.findall(main)[:5]
@@ -81,7 +96,8 @@ def test_overview_names_the_two_lives_and_shows_numbers_at_their_precision(
 
 def test_kinds_and_jobs_are_named_in_words(server: Server, ready: Any) -> None:
     pg = ready
-    _, uploads = api_json(pg, server, "/api/v1/uploads?limit=50")
+    # every upload of the shared server (other tests add theirs: the overview shows them)
+    _, uploads = api_json(pg, server, "/api/v1/uploads?limit=1000")
     kinds = {u["kind"] for u in uploads}
     assert {"tiepie_csv", "sinumerik_trace"} <= kinds, kinds
     _open(pg, server, "#/")
@@ -89,7 +105,8 @@ def test_kinds_and_jobs_are_named_in_words(server: Server, ready: Any) -> None:
     cells = pg.locator("#upload-table tbody tr td:nth-child(7)").all_inner_texts()
     assert set(cells) <= {_kind_words(k) for k in kinds} and "TiePie CSV" in cells, cells
     legend = pg.evaluate("() => document.getElementById('uploads-chart').data.map(t => t.name)")
-    assert sorted(legend) == sorted(_kind_words(k) for k in kinds)
+    assert "TiePie CSV" in legend and set(legend) <= {_kind_words(k) for k in kinds}, legend
+    assert not any(RAW_KIND.search(name) for name in legend), legend
     for hash_, wait in (
         ("#/", "#upload-table"),
         ("#/uploads", "#stored-uploads"),
