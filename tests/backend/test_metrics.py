@@ -13,7 +13,7 @@ from prometheus_client.parser import text_string_to_metric_families
 
 from backend.app import create_app
 from backend.settings import get_settings
-from tests.backend.test_uploads import npy_bytes
+from tests.backend.api.test_uploads import npy_bytes
 from tests.conftest import Server, start_server
 
 

@@ -24,7 +24,7 @@ from sqlalchemy import create_engine, text
 from backend.commands.migrate_db import MigrationError, _verify_uploads
 from backend.db import Database
 from backend.models import Base
-from tests.backend.test_uploads import npy_bytes
+from tests.backend.api.test_uploads import npy_bytes
 from tests.conftest import PASSWORD, REPO, login, postgres_database, start_server
 
 CHUNK = 4096  # bytes per upload_chunks row: every upload spans many

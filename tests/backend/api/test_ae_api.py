@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from tests.backend.test_uploads import db_counts
+from tests.backend.api.test_uploads import db_counts
 from tests.conftest import DATA, Server
 
 TIEPIE = DATA / "tiepie" / "synthetic_Y1_plus_10000.csv"

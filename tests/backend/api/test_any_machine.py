@@ -21,12 +21,12 @@ import pytest
 
 from sim_core import templates
 from sim_core.control import kv_from_siemens
+from tests.backend.api.test_ae_api import wait_done
+from tests.backend.api.test_calibration_api import wait_job
 from tests.backend.machine_traces import create_machine, template_axes, trace_xml
-from tests.backend.test_ae_api import wait_done
-from tests.backend.test_calibration_api import wait_job
 from tests.conftest import Server
 
-DATA = Path(__file__).resolve().parents[1] / "data"
+DATA = Path(__file__).resolve().parents[2] / "data"
 
 MACHINE = "MILL-3"
 KV = kv_from_siemens(2.0)  # 33.3 1/s: the machine's Kv, unlike the GEISS's 1.5

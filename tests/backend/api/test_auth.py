@@ -8,7 +8,7 @@ import httpx
 import pytest
 
 from tests.backend.agent_support import cli_token
-from tests.backend.test_uploads import npy_bytes
+from tests.backend.api.test_uploads import npy_bytes
 from tests.conftest import PASSWORD, Server, start_server
 
 

@@ -9,7 +9,7 @@ import httpx
 import pytest
 
 from backend.demo_traces import simulated_trace_xml
-from tests.backend.test_ae_api import wait_done
+from tests.backend.api.test_ae_api import wait_done
 from tests.conftest import Server
 
 X_FRICTION = {"F_c": 40.0, "F_s": 52.0, "sigma": 200.0}  # the X preset (sim_core.machines)

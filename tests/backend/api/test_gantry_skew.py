@@ -21,8 +21,8 @@ from backend.ingest.sinumerik_writer import sinumerik_signal, write_sinumerik
 from sim_core import GEISS_AXES, GEISS_GANTRY, G01Moves, LoadTable, simulate, templates
 from sim_core.control import kv_from_siemens
 from sim_core.machines import Axis
-from tests.backend.test_ae_api import wait_done
-from tests.backend.test_calibration_api import wait_job
+from tests.backend.api.test_ae_api import wait_done
+from tests.backend.api.test_calibration_api import wait_job
 
 T_SERVO = 0.002
 

@@ -22,7 +22,7 @@ from fastapi import HTTPException
 from starlette.types import Message, Receive, Scope, Send
 
 from backend.api.admission import BodyPace
-from tests.backend.test_uploads import db_counts, npy_bytes
+from tests.backend.api.test_uploads import db_counts, npy_bytes
 from tests.conftest import Server, start_server
 
 MIN_RATE = 1000  # bytes/s

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from sim_core.health import f_w_from_load_factor
-from tests.backend.test_ae_api import wait_done
+from tests.backend.api.test_ae_api import wait_done
 
 
 def capture_csv(noise_rms: float, seed: int, n: int = 32768, fs: float = 1e6) -> bytes:

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import scipy.io
 
-from tests.backend.test_uploads import db_counts, npy_bytes
+from tests.backend.api.test_uploads import db_counts, npy_bytes
 from tests.conftest import Server, start_server
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import httpx
 import pytest
 
-from tests.backend.test_ae_api import wait_done
+from tests.backend.api.test_ae_api import wait_done
 from tests.conftest import Server
 
 

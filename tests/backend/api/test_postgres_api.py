@@ -15,12 +15,12 @@ import httpx
 import pytest
 from sqlalchemy import create_engine, text
 
-from tests.backend import test_ae_api, test_auth, test_health_api, test_traces, test_uploads
 from tests.backend.agent_support import cli_token
-from tests.backend.test_ae_api import tiepie, wait_done  # noqa: F401  (module fixtures)
-from tests.backend.test_health_api import z_history  # noqa: F401
-from tests.backend.test_traces import sample_upload  # noqa: F401
-from tests.backend.test_upload_corrections import machine, post, remove, sinumerik  # noqa: F401
+from tests.backend.api import test_ae_api, test_auth, test_health_api, test_traces, test_uploads
+from tests.backend.api.test_ae_api import tiepie, wait_done  # noqa: F401  (module fixtures)
+from tests.backend.api.test_health_api import z_history  # noqa: F401
+from tests.backend.api.test_traces import sample_upload  # noqa: F401
+from tests.backend.api.test_upload_corrections import machine, post, remove, sinumerik  # noqa: F401
 from tests.conftest import Server
 
 # Tests that need a server of their own (a strict login limit, the loopback viewer) or the

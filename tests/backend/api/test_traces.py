@@ -9,7 +9,7 @@ import httpx
 import numpy as np
 import pytest
 
-from tests.backend.test_uploads import db_counts
+from tests.backend.api.test_uploads import db_counts
 from tests.conftest import DATA, Server, start_server
 
 SAMPLE = DATA / "sinumerik-trace" / "synthetic_Y1_trapezoid.xml"

@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 from backend.ingest.sinumerik_writer import sinumerik_signal, write_sinumerik
+from tests.backend.api.test_ae_api import wait_done
 from tests.backend.machine_traces import create_machine, template_axes
-from tests.backend.test_ae_api import wait_done
 from tests.conftest import Server
 
 MACHINE = "FIX-4"

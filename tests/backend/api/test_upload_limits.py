@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.backend.test_ae_api import wait_done
+from tests.backend.api.test_ae_api import wait_done
 from tests.conftest import Server, start_server
 
 LIMIT = 4 * 1024 * 1024

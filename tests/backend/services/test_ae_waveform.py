@@ -15,7 +15,7 @@ from scipy import signal
 from backend.services import ae_waveform
 from backend.services.ae_waveform import Filtered, FilteredCache, filtered_record, index_window
 from backend.services.downsample import window
-from tests.backend.test_ae_api import TIEPIE, post, wait_done
+from tests.backend.api.test_ae_api import TIEPIE, post, wait_done
 from tests.conftest import Server
 
 FS = 1e6
