@@ -1,6 +1,7 @@
 // An upload's metadata edited in place (every field of the upload form, re-mapped from the
 // stored file), and its deletion after a confirmation that says what goes.
 import { api, urls } from "./api.js";
+import { kindLabel } from "./format.js";
 import { decodeHead, readHead } from "./csvhead.js";
 import { el, errorNotice, field, formatBytes, notice, select, when } from "./dom.js";
 import { mappingPanel } from "./upload_mapping.js";
@@ -146,7 +147,7 @@ export function confirmDelete(u, uploads, page) {
     : `This removes the stored file, its signals and its results (comparison, features, jobs)${made.length ? `, and the upload(s) ${made.map((x) => `#${x.id} (axis ${x.axis ?? "?"})`).join(", ")} made from the same file` : ""}.`;
   dialog.append(
     el("h3", { id: "delete-title" }, `Delete upload #${u.id}?`),
-    el("p", {}, el("strong", {}, u.original_filename), ` — ${u.machine} ${u.axis ?? "(no axis)"}, ${u.kind}, ${formatBytes(u.size_bytes)}, received ${when(u.received_at)}${u.label ? `, "${u.label}"` : ""}.`),
+    el("p", {}, el("strong", {}, u.original_filename), ` — ${u.machine} ${u.axis ?? "(no axis)"}, ${kindLabel(u.kind)}, ${formatBytes(u.size_bytes)}, received ${when(u.received_at)}${u.label ? `, "${u.label}"` : ""}.`),
     el("p", {}, what, " This cannot be undone."),
     el("div", { class: "inline-form" }, yes, el("button", { type: "button", class: "secondary", onclick: () => dialog.close() }, "Cancel")),
     msg);

@@ -258,5 +258,5 @@ async function renderAudit(box) {
 function auditDetail(d) {
   if (d === null || typeof d !== "object") return show(d);
   const value = (v) => (Array.isArray(v) ? v.join(", ") : v && typeof v === "object" ? Object.entries(v).map(([k, x]) => `${k}=${show(x)}`).join(", ") : show(v));
-  return Object.entries(d).map(([k, v]) => `${k}: ${value(v)}`).join(" · ");
+  return Object.entries(d).map(([k, v]) => `${k}: ${k === "kind" ? kindLabel(v) : value(v)}`).join(" · ");
 }
