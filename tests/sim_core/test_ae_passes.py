@@ -9,23 +9,10 @@ from hypothesis import strategies as st
 
 from sim_core import ae
 from sim_core.ae import _fft, _kernels, _passes
+from tests.sim_core.test_ae_kernels import record  # the same synthetic AE record
 
 FS = 1e6
 BACKENDS = ["scipy"] + (["fftw"] if _fft.pyfftw is not None else [])
-
-
-def record(seed: int, n: int, n_bursts: int) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    x = rng.standard_normal(n) * 1e-3
-    for at in rng.integers(0, n, n_bursts):
-        m = min(n - at, int(rng.integers(20, 800)))
-        t = np.arange(m)
-        x[at : at + m] += (
-            rng.uniform(5e-3, 0.1)
-            * np.exp(-t / rng.uniform(20, 200))
-            * np.sin(2 * np.pi * rng.uniform(0.05, 0.4) * t)
-        )
-    return x
 
 
 @settings(max_examples=40, deadline=None)
